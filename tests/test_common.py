@@ -1,0 +1,51 @@
+"""scikit-learn's estimator checks over every public npml estimator."""
+
+from __future__ import annotations
+
+import pytest
+from sklearn.utils.estimator_checks import estimator_checks_generator, parametrize_with_checks
+
+from npml.gaussian_process import SparseOnlineGPRegressor
+from npml.utils import all_estimators
+
+# A cheap, representative instance of every public estimator.  A new estimator must be
+# added here: test_every_estimator_has_a_test_instance fails otherwise.
+TEST_INSTANCES = {
+    "SparseOnlineGPRegressor": SparseOnlineGPRegressor(capacity=40),
+}
+
+# Checks that are expected to fail, with the reason.  Keep this short and honest.
+EXPECTED_FAILURES: dict[str, dict[str, str]] = {
+    "SparseOnlineGPRegressor": {},
+}
+
+# How many checks scikit-learn generates for each instance (pinned so that a change of
+# tags or of scikit-learn's suite is noticed, not silently absorbed).
+EXPECTED_N_CHECKS = {"SparseOnlineGPRegressor": 53}
+
+
+def _expected_failed(estimator):
+    return EXPECTED_FAILURES.get(type(estimator).__name__, {})
+
+
+def test_every_estimator_has_a_test_instance():
+    names = {name for name, _ in all_estimators()}
+    assert names == set(TEST_INSTANCES)
+
+
+@pytest.mark.parametrize("name", sorted(TEST_INSTANCES))
+def test_number_of_checks(name):
+    est = TEST_INSTANCES[name]
+    n = sum(
+        1
+        for _ in estimator_checks_generator(
+            est, legacy=True, expected_failed_checks=_expected_failed(est), mark="skip"
+        )
+    )
+    print(name, n)
+    assert n == EXPECTED_N_CHECKS[name]
+
+
+@parametrize_with_checks(list(TEST_INSTANCES.values()), expected_failed_checks=_expected_failed)
+def test_sklearn_compatible_estimator(estimator, check):
+    check(estimator)
