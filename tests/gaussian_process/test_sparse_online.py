@@ -1,5 +1,6 @@
 """SparseOnlineGPRegressor against the exact GP and its own invariants."""
 
+import itertools
 import pickle
 
 import numpy as np
@@ -96,7 +97,7 @@ def test_any_batch_split_gives_the_same_model(cuts):
     one = SparseOnlineGPRegressor(**kw).fit(X, y)
     many = SparseOnlineGPRegressor(**kw)
     bounds = [0, *sorted(cuts), 150]
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    for a, b in itertools.pairwise(bounds):
         many.partial_fit(X[a:b], y[a:b])
     Xt = np.linspace(-6, 6, 17)[:, None]
     np.testing.assert_array_equal(one.predict(Xt), many.predict(Xt))

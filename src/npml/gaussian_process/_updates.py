@@ -18,8 +18,9 @@ update a single in-place BLAS call over the whole buffer: numpy's
 ``C += r * np.outer(s, s)`` allocates a k x k temporary and is about twenty times slower at
 k = 200.  ``C`` and ``Q`` are symmetric, and only their **upper triangles are kept current**
 (BLAS ``dsymv``, ``dsyr`` and ``dsyr2`` read and write one triangle, halving the memory
-traffic); use :func:`full` to read one as a whole matrix.  Buffers grow geometrically up to ``capacity + 1`` slots (one spare for the point
-that is added before the least informative one is removed).
+traffic); use :func:`full` to read one as a whole matrix.  Buffers grow geometrically up
+to ``capacity + 1`` slots (one spare for the point that is added before the least
+informative one is removed).
 
 Everything here is a plain function of an explicit :class:`SOGPState`; the estimator in
 ``_sparse_online.py`` only validates, streams and exposes it.
