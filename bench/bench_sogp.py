@@ -61,8 +61,15 @@ def bench_dataset(name, Xtr, ytr, Xte, yte, kernel, noise, ks, repeats, rng, y_s
         repeats,
     )
     rmse, nlpd = _score(exact, Xte, yte, noise, y_scale)
-    rows.append({"method": "exact GP (sklearn)", "k": len(Xtr), "rmse": rmse, "nlpd": nlpd,
-                 "fit_s": t_exact})
+    rows.append(
+        {
+            "method": "exact GP (sklearn)",
+            "k": len(Xtr),
+            "rmse": rmse,
+            "nlpd": nlpd,
+            "fit_s": t_exact,
+        }
+    )
     for k in ks:
         if k > len(Xtr):
             continue
@@ -71,23 +78,41 @@ def bench_dataset(name, Xtr, ytr, Xte, yte, kernel, noise, ks, repeats, rng, y_s
             repeats,
         )
         rmse, nlpd = _score(sparse, Xte, yte, noise, y_scale)
-        rows.append({"method": "npml sparse on-line GP", "k": k, "rmse": rmse, "nlpd": nlpd,
-                     "fit_s": t_sp, "updates_per_s": len(Xtr) / t_sp,
-                     "n_basis": sparse.n_basis_})
+        rows.append(
+            {
+                "method": "npml sparse on-line GP",
+                "k": k,
+                "rmse": rmse,
+                "nlpd": nlpd,
+                "fit_s": t_sp,
+                "updates_per_s": len(Xtr) / t_sp,
+                "n_basis": sparse.n_basis_,
+            }
+        )
         sod_scores = []
         for _ in range(repeats):
             sub = rng.choice(len(Xtr), size=k, replace=False)
             t0 = time.perf_counter()
             sod = GaussianProcessRegressor(kernel, alpha=noise, optimizer=None).fit(
-                Xtr[sub], ytr[sub])
+                Xtr[sub], ytr[sub]
+            )
             t = time.perf_counter() - t0
             sod_scores.append((*_score(sod, Xte, yte, noise, y_scale), t))
         s = np.median(np.array(sod_scores), axis=0)
-        rows.append({"method": "subset-of-data GP", "k": k, "rmse": float(s[0]),
-                     "nlpd": float(s[1]), "fit_s": float(s[2])})
+        rows.append(
+            {
+                "method": "subset-of-data GP",
+                "k": k,
+                "rmse": float(s[0]),
+                "nlpd": float(s[1]),
+                "fit_s": float(s[2]),
+            }
+        )
     for r in rows:
-        print(f"{name:8s} {r['method']:24s} k={r['k']:5d} rmse={r['rmse']:.4f} "
-              f"nlpd={r['nlpd']:.3f} fit={r['fit_s']:.3f}s")
+        print(
+            f"{name:8s} {r['method']:24s} k={r['k']:5d} rmse={r['rmse']:.4f} "
+            f"nlpd={r['nlpd']:.3f} fit={r['fit_s']:.3f}s"
+        )
     return rows
 
 
@@ -106,8 +131,14 @@ def bench_throughput(ks, n_updates, repeats, rng):
                 gp.partial_fit(X[2 * k :], y[2 * k :])
                 per.append((time.perf_counter() - t0) / n_updates)
         med = float(np.median(per))
-        rows.append({"k": k, "us_per_update": med * 1e6, "updates_per_s": 1.0 / med,
-                     "runs_us": [p * 1e6 for p in per]})
+        rows.append(
+            {
+                "k": k,
+                "us_per_update": med * 1e6,
+                "updates_per_s": 1.0 / med,
+                "runs_us": [p * 1e6 for p in per],
+            }
+        )
         print(f"throughput k={k:4d}: {med * 1e6:8.1f} µs/update  {1 / med:10,.0f} updates/s")
     return rows
 
@@ -128,23 +159,28 @@ def main():
     # (b) Concrete: standardise on the training split; hyperparameters from the exact GP's
     # marginal likelihood on the training set, then fixed for every method.
     data = load_concrete()
-    Xtr, Xte, ytr, yte = train_test_split(data.data, data.target, test_size=0.2,
-                                          random_state=0)
+    Xtr, Xte, ytr, yte = train_test_split(data.data, data.target, test_size=0.2, random_state=0)
     mu, sd = Xtr.mean(0), Xtr.std(0)
     ym, ys = ytr.mean(), ytr.std()
     Xtr, Xte = (Xtr - mu) / sd, (Xte - mu) / sd
     ytr_s, yte_s = (ytr - ym) / ys, (yte - ym) / ys
     learn = GaussianProcessRegressor(
-        C(1.0) * RBF(np.ones(Xtr.shape[1])) + WhiteKernel(0.1), n_restarts_optimizer=2,
+        C(1.0) * RBF(np.ones(Xtr.shape[1])) + WhiteKernel(0.1),
+        n_restarts_optimizer=2,
         random_state=0,
     ).fit(Xtr, ytr_s)
     kernel, noise = learn.kernel_.k1, float(learn.kernel_.k2.noise_level)
     print("Concrete kernel:", kernel, "noise:", noise)
-    concrete = bench_dataset("concrete", Xtr, ytr_s, Xte, yte_s, kernel, noise, ks,
-                             args.repeats, rng, y_scale=ys)
+    concrete = bench_dataset(
+        "concrete", Xtr, ytr_s, Xte, yte_s, kernel, noise, ks, args.repeats, rng, y_scale=ys
+    )
 
-    tp = bench_throughput(ks if args.quick else [25, 50, 100, 200, 400],
-                          2000 if args.quick else 10000, args.repeats, rng)
+    tp = bench_throughput(
+        ks if args.quick else [25, 50, 100, 200, 400],
+        2000 if args.quick else 10000,
+        args.repeats,
+        rng,
+    )
     kk = np.array([r["k"] for r in tp], float)
     tt = np.array([r["us_per_update"] for r in tp])
     big = kk >= 100
@@ -164,10 +200,17 @@ def main():
     OUT.mkdir(exist_ok=True)
     record = {
         "benchmark": "sogp",
-        "machine": {"python": platform.python_version(), "processor": platform.processor(),
-                    "machine": platform.machine()},
-        "repeats": args.repeats, "quick": args.quick,
-        "sinc": sinc, "concrete": concrete, "throughput_5d": tp, "summary": summary,
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.processor(),
+            "machine": platform.machine(),
+        },
+        "repeats": args.repeats,
+        "quick": args.quick,
+        "sinc": sinc,
+        "concrete": concrete,
+        "throughput_5d": tp,
+        "summary": summary,
     }
     (OUT / "sogp.json").write_text(json.dumps(record, indent=1))
     try:

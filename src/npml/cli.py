@@ -21,12 +21,20 @@ def _parser() -> argparse.ArgumentParser:
         description="Run the report reproductions and write DIR/index.html, PNG figures "
         "and DIR/results.json.",
     )
-    rep.add_argument("sections", nargs="*", metavar="SECTION",
-                     help="report sections to run (default: all available)")
-    rep.add_argument("--quick", action="store_true",
-                     help="smaller data and fewer repeats (minutes, not tens of minutes)")
-    rep.add_argument("--out", default="npml-report", metavar="DIR",
-                     help="output folder (default: %(default)s)")
+    rep.add_argument(
+        "sections",
+        nargs="*",
+        metavar="SECTION",
+        help="report sections to run (default: all available)",
+    )
+    rep.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller data and fewer repeats (minutes, not tens of minutes)",
+    )
+    rep.add_argument(
+        "--out", default="npml-report", metavar="DIR", help="output folder (default: %(default)s)"
+    )
     rep.add_argument("--seed", type=int, default=0, metavar="N", help="random seed")
     rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
     rep.add_argument("--list", action="store_true", help="list sections and experiments")
@@ -55,8 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"npml reproduce: error: {exc}", file=sys.stderr)
         return 2
-    print(f"[npml reproduce] wrote {args.out}/index.html and results.json "
-          f"in {record['seconds']:.0f} s")
+    print(
+        f"[npml reproduce] wrote {args.out}/index.html and results.json "
+        f"in {record['seconds']:.0f} s"
+    )
     return 0
 
 

@@ -11,7 +11,18 @@ from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process import kernels as K
 
+import npml.gaussian_process._sparse_online as sogp_module
 from npml.gaussian_process import SparseOnlineGPRegressor
+from npml.gaussian_process._fast_stream import HAVE_NUMBA
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def path(request, monkeypatch):
+    """Run a test through the compiled (numba) loop and through the numpy loop."""
+    if request.param == "compiled" and not HAVE_NUMBA:
+        pytest.skip("numba is not installed")
+    monkeypatch.setattr(sogp_module, "_USE_COMPILED", request.param == "compiled")
+    return request.param
 
 
 def _sinc(rng, n, noise=0.05):
@@ -29,7 +40,7 @@ def _sinc(rng, n, noise=0.05):
     ],
     ids=repr,
 )
-def test_reproduces_the_exact_gp_posterior(rng, kernel):
+def test_reproduces_the_exact_gp_posterior(rng, kernel, path):
     X = rng.uniform(-3, 3, size=(30, 2))
     y = np.sin(X[:, 0]) * np.cos(X[:, 1]) + 0.1 * rng.standard_normal(30)
     exact = GaussianProcessRegressor(kernel, alpha=0.05, optimizer=None).fit(X, y)
@@ -45,7 +56,7 @@ def test_reproduces_the_exact_gp_posterior(rng, kernel):
     np.testing.assert_allclose(c1, c0, rtol=1e-8, atol=1e-10)
 
 
-def test_multi_target_shares_one_basis_and_matches_exact_gp(rng):
+def test_multi_target_shares_one_basis_and_matches_exact_gp(rng, path):
     X = rng.uniform(-2, 2, size=(25, 3))
     Y = np.stack([X.sum(1), np.sin(X[:, 0]), X[:, 1] * X[:, 2]], axis=1)
     kernel = K.RBF([1.0, 1.5, 0.8])
@@ -62,7 +73,7 @@ def test_multi_target_shares_one_basis_and_matches_exact_gp(rng):
 
 
 @pytest.mark.parametrize("capacity", [1, 5, 20])
-def test_basis_never_exceeds_capacity_and_stays_consistent(rng, capacity):
+def test_basis_never_exceeds_capacity_and_stays_consistent(rng, capacity, path):
     X, y = _sinc(rng, 400)
     gp = SparseOnlineGPRegressor(K.RBF(0.7), alpha=0.01, capacity=capacity, tol=1e-4)
     for start in range(0, 400, 37):
@@ -88,9 +99,13 @@ def test_sparse_gp_tracks_sinc_close_to_the_exact_gp(rng):
     assert rmse_sparse < 0.03 and rmse_sparse < 2 * rmse_exact + 0.01
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @settings(max_examples=25, deadline=None)
 @given(cuts=st.lists(st.integers(1, 149), max_size=6, unique=True))
-def test_any_batch_split_gives_the_same_model(cuts):
+def test_any_batch_split_gives_the_same_model(compiled, cuts):
+    if compiled and not HAVE_NUMBA:
+        pytest.skip("numba is not installed")
+    sogp_module._USE_COMPILED = compiled
     rng = np.random.default_rng(3)
     X, y = _sinc(rng, 150)
     kw = dict(kernel=K.RBF(0.8), alpha=0.01, capacity=12, tol=1e-3)
@@ -99,12 +114,44 @@ def test_any_batch_split_gives_the_same_model(cuts):
     bounds = [0, *sorted(cuts), 150]
     for a, b in itertools.pairwise(bounds):
         many.partial_fit(X[a:b], y[a:b])
+    sogp_module._USE_COMPILED = True
     Xt = np.linspace(-6, 6, 17)[:, None]
     np.testing.assert_array_equal(one.predict(Xt), many.predict(Xt))
     np.testing.assert_array_equal(one.basis_vectors_, many.basis_vectors_)
 
 
-def test_pickle_round_trip_gives_identical_predictions(rng, tmp_path):
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
+@pytest.mark.parametrize(
+    "kernel",
+    [
+        K.ConstantKernel(1.3) * K.RBF([1.0, 2.0, 0.7]),
+        K.Matern(1.5, nu=0.5),
+        K.Matern(1.5, nu=1.5),
+        K.Matern(1.5, nu=2.5) * K.ConstantKernel(0.7),
+        K.Matern(1.5, nu=np.inf),
+        K.RationalQuadratic(1.2, alpha=0.6),
+    ],
+    ids=repr,
+)
+@pytest.mark.parametrize("deletion", ["kl", "oldest"])
+def test_compiled_loop_matches_the_numpy_loop(rng, monkeypatch, kernel, deletion):
+    X = rng.uniform(-3, 3, size=(1500, 3))
+    Y = np.stack([np.sin(X).sum(1), X[:, 0] * X[:, 1]], axis=1)
+    Xt = rng.uniform(-3, 3, size=(40, 3))
+    out = []
+    for compiled in (True, False):
+        monkeypatch.setattr(sogp_module, "_USE_COMPILED", compiled)
+        gp = SparseOnlineGPRegressor(kernel, alpha=0.05, capacity=30, deletion=deletion)
+        gp.fit(X, Y)
+        out.append((gp.predict(Xt, return_std=True), np.sort(gp.basis_vectors_, axis=0)))
+    (m0, s0), b0 = out[0]
+    (m1, s1), b1 = out[1]
+    np.testing.assert_array_equal(b0, b1)  # the same basis vectors were chosen
+    np.testing.assert_allclose(m0, m1, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(s0, s1, rtol=1e-8, atol=1e-9)
+
+
+def test_pickle_round_trip_gives_identical_predictions(rng, tmp_path, path):
     X, y = _sinc(rng, 200)
     gp = SparseOnlineGPRegressor(K.Matern(1.0, nu=2.5), alpha=0.01, capacity=25).fit(X, y)
     path = tmp_path / "model.pkl"
@@ -122,7 +169,7 @@ def test_pickle_round_trip_gives_identical_predictions(rng, tmp_path):
     )
 
 
-def test_long_stream_stays_finite_symmetric_and_positive(rng):
+def test_long_stream_stays_finite_symmetric_and_positive(rng, path):
     # The benchmark runs the full million; the test runs a shorter stream at capacity 50.
     n = 30_000
     X = rng.uniform(-10, 10, size=(n, 2))
@@ -139,7 +186,7 @@ def test_long_stream_stays_finite_symmetric_and_positive(rng):
     assert np.linalg.eigvalsh(Kb + Kb @ C @ Kb).min() > -1e-8
 
 
-def test_oldest_deletion_keeps_a_sliding_window(rng):
+def test_oldest_deletion_keeps_a_sliding_window(rng, path):
     X = np.linspace(0, 10, 101)[:, None]
     y = np.sin(X[:, 0])
     gp = SparseOnlineGPRegressor(K.RBF(0.3), capacity=10, tol=0.0, deletion="oldest").fit(X, y)
@@ -202,7 +249,7 @@ def test_bad_input_raises_a_clear_value_error(X, y, message):
         SparseOnlineGPRegressor().fit(X, y)
 
 
-def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch):
+def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch, path):
     X, y = _sinc(rng, 60)
     gp = SparseOnlineGPRegressor(K.RBF(1.0), capacity=10).fit(X, y)
     Xt = np.linspace(-6, 6, 11)[:, None]
@@ -217,22 +264,31 @@ def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch)
     for Xb, yb, message in bad_batches:
         with pytest.raises(ValueError, match=message):
             gp.partial_fit(Xb, yb)
-    # A numerical breakdown half-way through a batch is rolled back too.
-    import npml.gaussian_process._sparse_online as mod
+    # A numerical breakdown half-way through a batch (injected after 4 absorbed rows) is
+    # rolled back too.
+    import npml.gaussian_process._fast_stream as fast
 
-    calls = []
+    if path == "numpy":
+        calls = []
+        real_update = sogp_module.update
 
-    def failing_update(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 4:
-            raise FloatingPointError("injected")
-        return real_update(*args, **kwargs)
+        def failing_update(*args, **kwargs):
+            calls.append(1)
+            if len(calls) == 5:
+                raise FloatingPointError("injected")
+            return real_update(*args, **kwargs)
 
-    real_update = mod.update
-    monkeypatch.setattr(mod, "update", failing_update)
+        monkeypatch.setattr(sogp_module, "update", failing_update)
+    else:
+        real_run = fast.run_stream
+
+        def failing_run(state, X, Y, start, *args):
+            real_run(state, X[:4], Y[:4], start, *args)
+            return fast.STATUS_ERROR, 4
+
+        monkeypatch.setattr(fast, "run_stream", failing_run)
     with pytest.raises(ValueError, match="unchanged"):
         gp.partial_fit(X[:10], y[:10])
-    monkeypatch.undo()
     after = gp.predict(Xt, return_std=True)
     for a, b in zip(before, after, strict=True):
         np.testing.assert_array_equal(a, b)

@@ -59,8 +59,7 @@ def _jsonable(obj: Any) -> Any:
 def _table_html(title: str, columns: list[str], rows: list[list[Any]], note: str) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
     body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>"
-        for row in rows
+        "<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in rows
     )
     cap = f"<p><b>{html.escape(title)}</b></p>" if title else ""
     foot = f"<p class='note'>{html.escape(note)}</p>" if note else ""

@@ -48,9 +48,7 @@ def sogp_sinc(ctx: Context) -> Result:
     models = {
         "sparse on-line GP (k = 20)": SparseOnlineGPRegressor(kernel, alpha=NOISE**2, capacity=20),
         "sparse on-line GP (k = 10)": SparseOnlineGPRegressor(kernel, alpha=NOISE**2, capacity=10),
-        "exact GP (scikit-learn)": GaussianProcessRegressor(
-            kernel, alpha=NOISE**2, optimizer=None
-        ),
+        "exact GP (scikit-learn)": GaussianProcessRegressor(kernel, alpha=NOISE**2, optimizer=None),
     }
     for name, model in ctx.progress(models.items(), "sogp-sinc", total=len(models)):
         t0 = time.perf_counter()
@@ -77,12 +75,23 @@ def sogp_sinc(ctx: Context) -> Result:
     sp_mean, sp_std = curves["sparse on-line GP (k = 20)"]
     ax.plot(grid[:, 0], sp_mean, color="tab:blue", lw=1.5, label="sparse on-line GP, k = 20")
     ax.fill_between(
-        grid[:, 0], sp_mean - 2 * sp_std, sp_mean + 2 * sp_std, color="tab:blue", alpha=0.2,
+        grid[:, 0],
+        sp_mean - 2 * sp_std,
+        sp_mean + 2 * sp_std,
+        color="tab:blue",
+        alpha=0.2,
         label="± 2σ (latent)",
     )
     bv = models["sparse on-line GP (k = 20)"].basis_vectors_
-    ax.plot(bv[:, 0], models["sparse on-line GP (k = 20)"].predict(bv), "o", mfc="none",
-            mec="tab:red", ms=7, label="basis vectors")
+    ax.plot(
+        bv[:, 0],
+        models["sparse on-line GP (k = 20)"].predict(bv),
+        "o",
+        mfc="none",
+        mec="tab:red",
+        ms=7,
+        label="basis vectors",
+    )
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     ax.legend(fontsize=8, ncol=2, loc="upper right")
@@ -203,10 +212,16 @@ def sogp_capacity(ctx: Context) -> Result:
         ),
         figures={"capacity": fig},
         tables=[
-            Table("Accuracy on the sinc stream", ["k", "sparse on-line GP RMSE",
-                  "subset-of-data GP RMSE", "exact GP RMSE"], acc_rows),
-            Table("Steady-state cost per update (5-D inputs, basis full, 1 process)",
-                  ["k", "µs per update", "updates per second"], time_rows),
+            Table(
+                "Accuracy on the sinc stream",
+                ["k", "sparse on-line GP RMSE", "subset-of-data GP RMSE", "exact GP RMSE"],
+                acc_rows,
+            ),
+            Table(
+                "Steady-state cost per update (5-D inputs, basis full, 1 process)",
+                ["k", "µs per update", "updates per second"],
+                time_rows,
+            ),
         ],
         comparisons=[
             Comparison(
@@ -240,8 +255,7 @@ def gp_derivatives(ctx: Context) -> Result:
     rows = []
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
     models = {
-        "exact GP": GaussianProcessRegressor(kernel, alpha=1e-4, optimizer=None,
-                                             normalize_y=True),
+        "exact GP": GaussianProcessRegressor(kernel, alpha=1e-4, optimizer=None, normalize_y=True),
         "sparse on-line GP": SparseOnlineGPRegressor(kernel, alpha=1e-4, capacity=40),
     }
     h = 1e-4
@@ -250,15 +264,18 @@ def gp_derivatives(ctx: Context) -> Result:
         g = predict_gradient(model, grid)[:, 0]
         H = predict_hessian(model, grid)[:, 0, 0]
         fd_g = (model.predict(grid + h) - model.predict(grid - h)) / (2 * h)
-        fd_H = (model.predict(grid + 1e-3) - 2 * model.predict(grid)
-                + model.predict(grid - 1e-3)) / 1e-6
-        rows.append([
-            name,
-            float(np.max(np.abs(g - fd_g))),
-            float(np.max(np.abs(H - fd_H))),
-            float(np.max(np.abs(g - 2 * np.cos(2 * grid[:, 0])))),
-            float(np.max(np.abs(H + 4 * np.sin(2 * grid[:, 0])))),
-        ])
+        fd_H = (
+            model.predict(grid + 1e-3) - 2 * model.predict(grid) + model.predict(grid - 1e-3)
+        ) / 1e-6
+        rows.append(
+            [
+                name,
+                float(np.max(np.abs(g - fd_g))),
+                float(np.max(np.abs(H - fd_H))),
+                float(np.max(np.abs(g - 2 * np.cos(2 * grid[:, 0])))),
+                float(np.max(np.abs(H + 4 * np.sin(2 * grid[:, 0])))),
+            ]
+        )
         for ax, val in zip(axes, (model.predict(grid), g, H), strict=True):
             ax.plot(grid[:, 0], val, label=name)
     for ax, f, title in zip(
@@ -283,8 +300,7 @@ def gp_derivatives(ctx: Context) -> Result:
         tables=[
             Table(
                 "Maximum absolute errors on [-2.8, 2.8]",
-                ["model", "gradient vs FD", "Hessian vs FD", "gradient vs true",
-                 "Hessian vs true"],
+                ["model", "gradient vs FD", "Hessian vs FD", "gradient vs true", "Hessian vs true"],
                 rows,
             )
         ],

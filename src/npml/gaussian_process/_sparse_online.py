@@ -15,8 +15,10 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from . import _fast_stream
 from ._kernels import make_kernel_diag, make_kernel_vector
 from ._updates import (
+    GAMMA_FLOOR,
     SOGPState,
     delete_basis_vector,
     deletion_scores,
@@ -30,6 +32,8 @@ from ._updates import (
 __all__ = ["SparseOnlineGPRegressor"]
 
 _MIN_BUFFER = 16
+#: Use the compiled (numba) loop where it covers the kernel; tests switch it off to compare.
+_USE_COMPILED = True
 
 
 def _default_kernel() -> Kernel:
@@ -284,11 +288,47 @@ class SparseOnlineGPRegressor(RegressorMixin, BaseEstimator):
         self.n_samples_seen_ += X.shape[0]
 
     def _stream(self, st: SOGPState, X: np.ndarray, y: np.ndarray) -> SOGPState:
-        kvec, kdiag = self._fast_functions()
         Y = y.reshape(X.shape[0], -1).astype(float, copy=False)
+        refresh_every = max(4 * self.capacity, 64)
+        spec = None
+        if _fast_stream.HAVE_NUMBA and _USE_COMPILED:
+            spec = _fast_stream.kernel_spec(self.kernel_, X.shape[1])
+        if spec is not None:
+            return self._stream_compiled(st, X, Y, spec, refresh_every)
+        return self._stream_numpy(st, X, Y, refresh_every)
+
+    def _stream_compiled(self, st, X, Y, spec, refresh_every) -> SOGPState:
+        X = np.ascontiguousarray(X, dtype=float)
+        Y = np.ascontiguousarray(Y, dtype=float)
+        max_size = self.capacity + 1
+        row = 0
+        while row < X.shape[0]:
+            status, row = _fast_stream.run_stream(
+                st,
+                X,
+                Y,
+                row,
+                spec,
+                float(self.noise_variance_),
+                float(self.tol),
+                GAMMA_FLOOR,
+                self.capacity,
+                self.deletion == "oldest",
+                refresh_every,
+                self.n_samples_seen_,
+            )
+            if status == _fast_stream.STATUS_GROW:
+                st = grow(st, min(max_size, 2 * st.size))
+            elif status == _fast_stream.STATUS_REFRESH:
+                refresh_inverse_gram(st)
+            elif status == _fast_stream.STATUS_ERROR:
+                raise FloatingPointError(f"non-finite quantities at row {row} of the batch")
+        return st
+
+    def _stream_numpy(self, st, X, Y, refresh_every) -> SOGPState:
+        kvec, kdiag = self._fast_functions()
         noise, tol, capacity = self.noise_variance_, float(self.tol), self.capacity
         rule = self.deletion
-        refresh_every = max(4 * capacity, 64)
         stamp = self.n_samples_seen_
         max_size = capacity + 1
         for i in range(X.shape[0]):
