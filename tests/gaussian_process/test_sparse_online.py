@@ -307,3 +307,18 @@ def test_predict_before_fit_and_bad_prediction_input(rng):
         gp.predict(np.array([[np.nan]]))
     with pytest.raises(ValueError, match="pick one"):
         gp.predict(np.zeros((2, 1)), return_std=True, return_cov=True)
+
+
+def test_failed_first_partial_fit_leaves_the_model_unfitted(rng, monkeypatch):
+    monkeypatch.setattr(sogp_module, "_USE_COMPILED", False)
+
+    def failing_update(*args, **kwargs):
+        raise FloatingPointError("injected")
+
+    monkeypatch.setattr(sogp_module, "update", failing_update)
+    gp = SparseOnlineGPRegressor()
+    with pytest.raises(ValueError, match="unchanged"):
+        gp.partial_fit(*_sinc(rng, 5))
+    assert not hasattr(gp, "n_features_in_") and not hasattr(gp, "kernel_")
+    with pytest.raises(NotFittedError):
+        gp.predict(np.zeros((1, 1)))

@@ -195,8 +195,7 @@ class SparseOnlineGPRegressor(RegressorMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=True)
-        for name in ("_state", "_fast", "kernel_", "noise_variance_", "n_samples_seen_"):
-            self.__dict__.pop(name, None)
+        self._forget()
         self._initialise(X, y)
         self._stream_atomic(X, y)
         return self
@@ -230,8 +229,27 @@ class SparseOnlineGPRegressor(RegressorMixin, BaseEstimator):
                     f"y has {n_targets} target(s) but the model was fitted with "
                     f"{self._n_targets}; keep the number of targets fixed across partial_fit."
                 )
-        self._stream_atomic(X, y)
+        try:
+            self._stream_atomic(X, y)
+        except ValueError:
+            if first:  # back to unfitted, as the model was before this call
+                self._forget()
+                self.__dict__.pop("n_features_in_", None)
+            raise
         return self
+
+    def _forget(self) -> None:
+        """Drop the fitted state (the model becomes unfitted)."""
+        for name in (
+            "_state",
+            "_fast",
+            "kernel_",
+            "noise_variance_",
+            "n_samples_seen_",
+            "_n_targets",
+            "_y_1d",
+        ):
+            self.__dict__.pop(name, None)
 
     def _initialise(self, X: np.ndarray, y: np.ndarray) -> None:
         kernel = _default_kernel() if self.kernel is None else self.kernel

@@ -1,0 +1,68 @@
+"""`npml reproduce`: the registry, the HTML/JSON report and the command line."""
+
+import json
+
+import pytest
+
+from npml.cli import main
+from npml.experiments import SECTIONS, available_sections, experiments_for, reproduce
+from npml.experiments._registry import experiment
+
+
+def test_gp_section_is_registered_with_labelled_experiments():
+    assert "gp" in available_sections()
+    exps = experiments_for("gp")
+    assert {e.key for e in exps} >= {
+        "sogp-sinc",
+        "sogp-capacity",
+        "gp-derivatives",
+        "sogp-concrete",
+    }
+    for e in exps:
+        assert "§" in e.reproduces or "eq." in e.reproduces
+
+
+def test_quick_gp_report_writes_html_figures_and_json(tmp_path):
+    record = reproduce(["gp"], out=tmp_path, quick=True, seed=1, show_progress=False)
+    page = (tmp_path / "index.html").read_text()
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert data["seed"] == 1 and data["quick"] is True
+    gp = data["sections"]["gp"]
+    assert set(gp) == set(record["sections"]["gp"])
+    for key, block in gp.items():
+        assert block["reproduces"] in page or block["reproduces"].replace("'", "&#x27;") in page
+        for fig in block["figures"]:
+            assert (tmp_path / fig).stat().st_size > 5000  # a real PNG, not an empty file
+            assert fig in page
+        assert key in page
+    # The capacity sweep measured a cost that grows with k.
+    times = [row[1] for row in gp["sogp-capacity"]["metrics"]["time"]]
+    assert times[-1] > times[0]
+    assert "The report beside ours" in page
+
+
+def test_unknown_and_missing_sections_are_refused(tmp_path, capsys):
+    with pytest.raises(ValueError, match="unknown section"):
+        reproduce(["nope"], out=tmp_path)
+    missing = [s for s in SECTIONS if s not in available_sections()]
+    if missing:
+        with pytest.raises(ValueError, match="no experiments yet"):
+            reproduce([missing[0]], out=tmp_path)
+    assert main(["reproduce", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown section" in capsys.readouterr().err
+
+
+def test_cli_list_and_version(capsys):
+    assert main(["reproduce", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert "gp:" in out and "sogp-sinc" in out
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert "npml" in capsys.readouterr().out
+
+
+def test_registry_refuses_unknown_sections_and_duplicates():
+    with pytest.raises(ValueError, match="unknown report section"):
+        experiment("nope", "x", title="t", reproduces="r")
+    with pytest.raises(ValueError, match="twice"):
+        experiment("gp", "sogp-sinc", title="t", reproduces="r")(lambda ctx: None)
