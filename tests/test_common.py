@@ -3,25 +3,36 @@
 from __future__ import annotations
 
 import pytest
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF
 from sklearn.utils.estimator_checks import estimator_checks_generator, parametrize_with_checks
 
 from npml.gaussian_process import SparseOnlineGPRegressor
+from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
 from npml.utils import all_estimators
+
+_FAST_GP = GaussianProcessRegressor(RBF(1.0), alpha=1e-2, optimizer=None)
 
 # A cheap, representative instance of every public estimator.  A new estimator must be
 # added here: test_every_estimator_has_a_test_instance fails otherwise.
 TEST_INSTANCES = {
     "SparseOnlineGPRegressor": SparseOnlineGPRegressor(capacity=40),
+    "HessianCorrectedRegressor": HessianCorrectedRegressor(_FAST_GP, input_noise=0.1),
+    "SIMEXRegressor": SIMEXRegressor(_FAST_GP, input_noise=0.1, n_replicates=2, random_state=0),
+    "NIGPRegressor": NIGPRegressor(n_iter=1, max_optimizer_iter=15, random_state=0),
 }
 
 # Checks that are expected to fail, with the reason.  Keep this short and honest.
-EXPECTED_FAILURES: dict[str, dict[str, str]] = {
-    "SparseOnlineGPRegressor": {},
-}
+EXPECTED_FAILURES: dict[str, dict[str, str]] = {}
 
 # How many checks scikit-learn generates for each instance (pinned so that a change of
 # tags or of scikit-learn's suite is noticed, not silently absorbed).
-EXPECTED_N_CHECKS = {"SparseOnlineGPRegressor": 53}
+EXPECTED_N_CHECKS = {
+    "SparseOnlineGPRegressor": 53,
+    "HessianCorrectedRegressor": 53,
+    "SIMEXRegressor": 52,
+    "NIGPRegressor": 52,
+}
 
 
 def _expected_failed(estimator):

@@ -1,0 +1,16 @@
+"""Regression with input noise (report §4): Hessian correction, SIMEX GP, NIGP."""
+
+from ._hessian_corrected import HessianCorrectedRegressor
+from ._hessians import check_input_noise, mlp_hessian, model_hessian
+from ._nigp import NIGPRegressor
+from ._simex import SIMEXRegressor, extrapolate
+
+__all__ = [
+    "HessianCorrectedRegressor",
+    "NIGPRegressor",
+    "SIMEXRegressor",
+    "check_input_noise",
+    "extrapolate",
+    "mlp_hessian",
+    "model_hessian",
+]

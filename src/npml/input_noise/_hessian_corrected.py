@@ -1,0 +1,169 @@
+"""Hessian-corrected input-noise regression (report §4.1, eq. 19; Bócsi & Csató 2013)."""
+
+from __future__ import annotations
+
+from numbers import Real
+from typing import ClassVar
+
+import numpy as np
+from sklearn.base import BaseEstimator, MetaEstimatorMixin, RegressorMixin, clone
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+from sklearn.gaussian_process.kernels import ConstantKernel as C
+from sklearn.utils._param_validation import HasMethods
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._hessians import check_hessian_support, check_input_noise, model_hessian
+
+__all__ = ["HessianCorrectedRegressor", "default_gp"]
+
+
+def default_gp() -> GaussianProcessRegressor:
+    """The default base model: a GP with amplitude, ARD-free RBF and white noise, learned."""
+    return GaussianProcessRegressor(
+        C(1.0) * RBF(1.0) + WhiteKernel(0.1),
+        normalize_y=True,
+        n_restarts_optimizer=1,
+        random_state=0,
+    )
+
+
+class HessianCorrectedRegressor(MetaEstimatorMixin, RegressorMixin, BaseEstimator):
+    """Second-order input-noise correction of a smooth regressor (report eq. 19).
+
+    A smooth ``g`` fitted to inputs that carry noise ``eps ~ N(0, Sigma)`` estimates the
+    noise-averaged function ``E[f(x + eps)] ~= f(x) + 1/2 tr(Sigma H_f(x))``.  Inverting to
+    second order gives the prediction at a clean input::
+
+        f(x) ~= g(x) - 1/2 tr(Sigma H_g(x)),
+
+    with the exact Hessian ``H_g`` of the fitted model.  The report writes
+    ``sigma^T H sigma``; for a diagonal Sigma that is the same second-order term, and the
+    trace form also covers correlated noise.
+
+    Parameters
+    ----------
+    estimator : regressor, default=None
+        The base model ``g``, cloned and fitted on the noisy inputs: a
+        ``GaussianProcessRegressor``, an npml GP (e.g. ``SparseOnlineGPRegressor``), an
+        ``MLPRegressor`` with a smooth activation (``tanh``, ``logistic``, ``identity``; any
+        depth; its Hessian comes from the weights), or a ``Pipeline`` of ``StandardScaler``
+        steps and one of these.  ``None`` means a GP with a learned RBF kernel.  A ReLU network
+        is refused: its Hessian is zero almost everywhere.
+    input_noise : float, array-like of shape (n_features,) or (n_features, n_features), \
+default=0.0
+        The input noise: a scalar standard deviation, per-feature standard deviations, or a
+        full covariance matrix, in the units of ``X``.  0 means no correction.
+
+    Attributes
+    ----------
+    estimator_ : regressor
+        The fitted base model ``g``.
+    input_noise_cov_ : ndarray of shape (n_features, n_features)
+        The noise covariance Sigma.
+    n_features_in_ : int
+
+    References
+    ----------
+    B. Bócsi and L. Csató. Hessian corrected input noise models. ICANN 2013.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.gaussian_process import GaussianProcessRegressor
+    >>> from npml.input_noise import HessianCorrectedRegressor
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.uniform(-3, 3, 200)
+    >>> X_noisy = (x + 0.5 * rng.standard_normal(200))[:, None]
+    >>> model = HessianCorrectedRegressor(input_noise=0.5).fit(X_noisy, np.sin(2 * x))
+    >>> model.predict([[0.0]]).shape
+    (1,)
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "estimator": [None, HasMethods(["fit", "predict"])],
+        "input_noise": ["array-like", Real],
+    }
+
+    def __init__(self, estimator=None, *, input_noise=0.0):
+        self.estimator = estimator
+        self.input_noise = input_noise
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
+
+    def fit(self, X, y):
+        """Fit the base model on the (noisy) inputs.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training inputs, as observed (with input noise).
+        y : array-like of shape (n_samples,) or (n_samples, n_targets)
+
+        Returns
+        -------
+        self : HessianCorrectedRegressor
+        """
+        self._validate_params()
+        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
+        self.input_noise_cov_ = check_input_noise(self.input_noise, X.shape[1])
+        base = default_gp() if self.estimator is None else clone(self.estimator)
+        check_hessian_support(base)  # refuse before a possibly slow fit, saying why
+        self.estimator_ = base.fit(X, y)
+        self._y_1d = y.ndim == 1 or y.shape[1] == 1
+        return self
+
+    def correction(self, X) -> np.ndarray:
+        """The subtracted term ``1/2 tr(Sigma H_g(x))``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        c : ndarray of shape (n_samples,) or (n_samples, n_targets)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        S = self.input_noise_cov_
+        if not np.any(S):
+            c = np.zeros((X.shape[0], 1))
+        else:
+            H = model_hessian(self.estimator_, X)  # (n, d, d, n_out)
+            c = 0.5 * np.einsum("ab,nabt->nt", S, H)
+        return c[:, 0] if self._y_1d else c
+
+    def predict(self, X, return_std=False):
+        """Corrected prediction ``g(x) - 1/2 tr(Sigma H_g(x))`` at clean inputs.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        return_std : bool, default=False
+            Also return the base model's predictive standard deviation (only for bases whose
+            ``predict`` accepts ``return_std``, such as GPs); the correction shifts the mean
+            and leaves the spread as the base model reports it.
+
+        Returns
+        -------
+        y : ndarray of shape (n_samples,) or (n_samples, n_targets)
+        std : ndarray, optional
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        c = self.correction(X)
+        if return_std:
+            try:
+                mean, std = self.estimator_.predict(X, return_std=True)
+            except TypeError:
+                raise ValueError(
+                    f"the base model {type(self.estimator_).__name__} gives no standard "
+                    "deviation; call predict(X) without return_std."
+                ) from None
+            return np.reshape(mean, c.shape) - c, std
+        return np.reshape(self.estimator_.predict(X), c.shape) - c

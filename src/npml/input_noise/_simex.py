@@ -1,0 +1,275 @@
+"""Simulation extrapolation (SIMEX) with Gaussian processes (report §4.2, eqs. 20–21).
+
+SIMEX (Cook & Stefanski 1994) measures how an estimate degrades as *extra* input noise is
+added, then extrapolates back to no noise.  Training inputs already carry noise of covariance
+Sigma; adding ``sqrt(lambda) U`` with ``U ~ N(0, Sigma)`` gives total noise ``(1 + lambda)
+Sigma``.  For each lambda of a grid, ``n_replicates`` noisy copies of the data are fitted and
+their predictions averaged into ``phi_lambda(x)``; the curve ``lambda -> phi_lambda(x)`` is
+fitted at every test point and evaluated at ``lambda = -1`` (total noise 0):
+``phi_3, phi_2, phi_1, phi_0 -> phi_{-1}`` (eq. 21).  With a GP base the predictive variance
+is extrapolated the same way (the report's probabilistic variant).
+"""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+from typing import ClassVar
+
+import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._hessian_corrected import default_gp
+from ._hessians import check_input_noise
+
+__all__ = ["SIMEXRegressor", "extrapolate"]
+
+_RATIONAL_C = np.geomspace(1.02, 200.0, 80)  # candidate c > 1 keeps c + lambda > 0 at -1
+
+
+def _design(lambdas: np.ndarray, kind: str) -> np.ndarray:
+    if kind == "linear":
+        return np.stack([np.ones_like(lambdas), lambdas], axis=1)
+    return np.stack([np.ones_like(lambdas), lambdas, lambdas**2], axis=1)
+
+
+def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> np.ndarray:
+    """Fit ``values[i, :]`` as a function of ``lambdas[i]`` and evaluate it at ``at``.
+
+    Parameters
+    ----------
+    lambdas : array-like of shape (n_lambdas,)
+    values : array-like of shape (n_lambdas, n_points)
+        One curve per column (for example one test point each).
+    kind : {"linear", "quadratic", "rational"}
+        ``a + b l``, ``a + b l + c l^2`` (least squares), or ``a + b / (c + l)``: for the
+        rational extrapolant ``c`` is profiled over a log-grid in (1, 200] with (a, b) solved
+        by least squares for each candidate and the best ``c`` kept per curve (``c > 1``
+        keeps the pole away from ``l = -1``).
+    at : float, default=-1.0
+
+    Returns
+    -------
+    extrapolated : ndarray of shape (n_points,)
+    """
+    lam = np.asarray(lambdas, dtype=float)
+    V = np.asarray(values, dtype=float)
+    if kind in ("linear", "quadratic"):
+        A = _design(lam, kind)
+        coef, *_ = np.linalg.lstsq(A, V, rcond=None)
+        return _design(np.array([at]), kind)[0] @ coef
+    # rational: profile least squares over c
+    best_err = np.full(V.shape[1], np.inf)
+    best = np.zeros(V.shape[1])
+    for c in _RATIONAL_C:
+        A = np.stack([np.ones_like(lam), 1.0 / (c + lam)], axis=1)
+        coef, *_ = np.linalg.lstsq(A, V, rcond=None)
+        err = np.sum((A @ coef - V) ** 2, axis=0)
+        better = err < best_err
+        best_err[better] = err[better]
+        best[better] = coef[0, better] + coef[1, better] / (c + at)
+    return best
+
+
+class SIMEXRegressor(RegressorMixin, BaseEstimator):
+    """Simulation-extrapolation regression for inputs with known noise (report §4.2).
+
+    Parameters
+    ----------
+    estimator : regressor, default=None
+        Base model, cloned for every replicate.  ``None`` means a GP with a learned RBF
+        kernel (the report's choice).
+    input_noise : float, array-like of shape (n_features,) or (n_features, n_features), \
+default=0.0
+        Noise already present in the training inputs: scalar standard deviation, per-feature
+        standard deviations, or a covariance matrix.
+    lambdas : array-like of float, default=(0.5, 1.0, 1.5, 2.0)
+        Extra-noise levels (>= 0, in units of ``input_noise``'s variance); 0 (the data as
+        given) is always added.  -1 is the extrapolation target and cannot be in the grid.
+    n_replicates : int, default=5
+        Noisy copies of the data per lambda (B).
+    extrapolation : {"quadratic", "linear", "rational"}, default="quadratic"
+        The extrapolant in lambda (see :func:`extrapolate`).
+    refit_hyperparameters : bool, default=False
+        For a ``GaussianProcessRegressor`` base: relearn the kernel hyperparameters on every
+        replicate (slow), or learn them once on the data as given and reuse them (default; the
+        per-lambda fits then differ only in their data).
+    random_state : int, RandomState instance or None, default=None
+        Seeds the simulated noise.
+
+    Attributes
+    ----------
+    lambdas_ : ndarray of shape (n_lambdas,)
+        The grid actually used, sorted, starting with 0.
+    models_ : list of list of regressors
+        ``models_[i][b]`` is the model of replicate ``b`` at ``lambdas_[i]``.
+    input_noise_cov_ : ndarray of shape (n_features, n_features)
+    n_features_in_ : int
+
+    References
+    ----------
+    B. Bócsi, H. Jakab and L. Csató. Simulation extrapolation Gaussian processes for input
+    noise modeling. SYNASC 2014.  J. R. Cook and L. A. Stefanski. Simulation-extrapolation
+    estimation in parametric measurement error models. JASA 89, 1994.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from npml.input_noise import SIMEXRegressor
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.uniform(-4, 4, 150)
+    >>> X = (x + 0.5 * rng.standard_normal(150))[:, None]
+    >>> model = SIMEXRegressor(input_noise=0.5, n_replicates=2, random_state=0)
+    >>> model.fit(X, np.sinc(x / np.pi)).predict([[0.0]]).shape
+    (1,)
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "estimator": [None, HasMethods(["fit", "predict"])],
+        "input_noise": ["array-like", Real],
+        "lambdas": ["array-like"],
+        "n_replicates": [Interval(Integral, 1, None, closed="left")],
+        "extrapolation": [StrOptions({"quadratic", "linear", "rational"})],
+        "refit_hyperparameters": ["boolean"],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        estimator=None,
+        *,
+        input_noise=0.0,
+        lambdas=(0.5, 1.0, 1.5, 2.0),
+        n_replicates=5,
+        extrapolation="quadratic",
+        refit_hyperparameters=False,
+        random_state=None,
+    ):
+        self.estimator = estimator
+        self.input_noise = input_noise
+        self.lambdas = lambdas
+        self.n_replicates = n_replicates
+        self.extrapolation = extrapolation
+        self.refit_hyperparameters = refit_hyperparameters
+        self.random_state = random_state
+
+    def _check_lambdas(self) -> np.ndarray:
+        lam = np.asarray(self.lambdas, dtype=float).ravel()
+        if lam.size == 0:
+            raise ValueError("lambdas is empty; give at least one extra-noise level >= 0.")
+        if not np.all(np.isfinite(lam)):
+            raise ValueError("lambdas contains NaN or infinity.")
+        if np.any(lam == -1.0):
+            raise ValueError(
+                "lambdas contains -1, the extrapolation target (no noise); it cannot be "
+                "simulated. Use levels >= 0."
+            )
+        if np.any(lam < 0):
+            raise ValueError(f"lambdas must be >= 0 (extra noise); got {lam[lam < 0]}.")
+        grid = np.unique(np.concatenate([[0.0], lam]))
+        need = 2 if self.extrapolation == "linear" else 3
+        if grid.size < need:
+            raise ValueError(
+                f"the {self.extrapolation} extrapolant needs at least {need} distinct lambdas "
+                f"including 0; got {grid.tolist()}."
+            )
+        return grid
+
+    def fit(self, X, y):
+        """Fit one model per (lambda, replicate) on inputs with simulated extra noise.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training inputs as observed (with input noise ``input_noise``).
+        y : array-like of shape (n_samples,)
+
+        Returns
+        -------
+        self : SIMEXRegressor
+        """
+        self._validate_params()
+        X, y = validate_data(self, X, y, y_numeric=True)
+        grid = self._check_lambdas()
+        S = check_input_noise(self.input_noise, X.shape[1])
+        rng = check_random_state(self.random_state)
+        w, V = np.linalg.eigh(S)
+        root = V * np.sqrt(np.clip(w, 0.0, None))  # root @ root.T == Sigma
+        base = default_gp() if self.estimator is None else clone(self.estimator)
+        first = clone(base).fit(X, y)
+        template = base
+        if isinstance(first, GaussianProcessRegressor) and not self.refit_hyperparameters:
+            template = clone(base).set_params(kernel=first.kernel_, optimizer=None)
+        models = [[first]]
+        for lam in grid[1:]:
+            row = []
+            for _ in range(self.n_replicates):
+                noise = rng.standard_normal(X.shape) @ root.T
+                row.append(clone(template).fit(X + np.sqrt(lam) * noise, y))
+            models.append(row)
+        self.lambdas_ = grid
+        self.models_ = models
+        self.input_noise_cov_ = S
+        self._probabilistic = isinstance(first, GaussianProcessRegressor) or hasattr(
+            first, "_kernel_expansion"
+        )
+        return self
+
+    def predict_curves(self, X, return_std=False):
+        """``phi_lambda(x)`` for every lambda of the grid (Figure 7, left).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        return_std : bool, default=False
+            Also return the per-lambda predictive standard deviation: the replicates' mean
+            predictive variance plus the variance between replicates (GP bases only).
+
+        Returns
+        -------
+        curves : ndarray of shape (n_lambdas, n_samples)
+        std : ndarray of shape (n_lambdas, n_samples), optional
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        means, stds = [], []
+        for row in self.models_:
+            if return_std:
+                if not self._probabilistic:
+                    raise ValueError("return_std needs a probabilistic (GP) base model.")
+                out = [m.predict(X, return_std=True) for m in row]
+                mu = np.array([o[0] for o in out])
+                var = np.array([o[1] ** 2 for o in out])
+                means.append(mu.mean(0))
+                stds.append(np.sqrt(var.mean(0) + mu.var(0)))
+            else:
+                means.append(np.mean([m.predict(X) for m in row], axis=0))
+        if return_std:
+            return np.array(means), np.array(stds)
+        return np.array(means)
+
+    def predict(self, X, return_std=False):
+        """The prediction extrapolated to lambda = -1 (no input noise).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        return_std : bool, default=False
+            Also return the extrapolated predictive standard deviation (GP bases): the
+            per-lambda variances are extrapolated with the same extrapolant and floored at 0.
+
+        Returns
+        -------
+        y : ndarray of shape (n_samples,)
+        std : ndarray of shape (n_samples,), optional
+        """
+        if return_std:
+            curves, stds = self.predict_curves(X, return_std=True)
+            mean = extrapolate(self.lambdas_, curves, self.extrapolation)
+            var = extrapolate(self.lambdas_, stds**2, self.extrapolation)
+            return mean, np.sqrt(np.clip(var, 0.0, None))
+        curves = self.predict_curves(X)
+        return extrapolate(self.lambdas_, curves, self.extrapolation)
