@@ -184,7 +184,7 @@ def test_nigp_gradient_of_the_marginal_likelihood_matches_finite_differences(rng
     kernel = K.ConstantKernel(1.3) * K.RBF([0.9, 1.4])
     slopes2 = rng.uniform(0, 1, size=(25, 2))
     theta = np.concatenate([kernel.theta, [np.log(0.05)], np.log([0.1, 0.02])])
-    f, g = NIGPRegressor._nll(theta, kernel, X, y, slopes2)
+    _f, g = NIGPRegressor._nll(theta, kernel, X, y, slopes2)
     h = 1e-6
     fd = [
         (

@@ -160,7 +160,7 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y, y_numeric=True)
-        n, d = X.shape
+        _n, d = X.shape
         rng = check_random_state(self.random_state)
         self._y_mean = float(y.mean())
         self._y_std = float(y.std()) or 1.0
