@@ -30,7 +30,7 @@ EXPECTED_FAILURES: dict[str, dict[str, str]] = {}
 EXPECTED_N_CHECKS = {
     "SparseOnlineGPRegressor": 53,
     "HessianCorrectedRegressor": 53,
-    "SIMEXRegressor": 52,
+    "SIMEXRegressor": 53,
     "NIGPRegressor": 52,
 }
 

@@ -1,5 +1,21 @@
 """Data sets used by the report reproductions: offline only (installed packages or generated)."""
 
-from ._loaders import load_concrete, load_rdataset, make_sinc
+from ._loaders import (
+    load_auto_mpg,
+    load_boston,
+    load_concrete,
+    load_cpu_performance,
+    load_rdataset,
+    make_sinc,
+    make_wam_kinematics,
+)
 
-__all__ = ["load_concrete", "load_rdataset", "make_sinc"]
+__all__ = [
+    "load_auto_mpg",
+    "load_boston",
+    "load_concrete",
+    "load_cpu_performance",
+    "load_rdataset",
+    "make_sinc",
+    "make_wam_kinematics",
+]

@@ -8,7 +8,15 @@ from __future__ import annotations
 import numpy as np
 from sklearn.utils import Bunch, check_random_state
 
-__all__ = ["load_concrete", "load_rdataset", "make_sinc"]
+__all__ = [
+    "load_auto_mpg",
+    "load_boston",
+    "load_concrete",
+    "load_cpu_performance",
+    "load_rdataset",
+    "make_sinc",
+    "make_wam_kinematics",
+]
 
 
 def load_rdataset(package: str, item: str, target: str, *, drop: tuple[str, ...] = ()) -> Bunch:
@@ -53,6 +61,54 @@ def load_rdataset(package: str, item: str, target: str, *, drop: tuple[str, ...]
 def load_concrete() -> Bunch:
     """Concrete compressive strength (Yeh 1998): 1030 rows, 8 features, target in MPa."""
     return load_rdataset("modeldata", "concrete", "compressive_strength")
+
+
+def load_boston() -> Bunch:
+    """Boston housing (MASS): 506 rows, 13 features, target ``medv`` in $1000s."""
+    return load_rdataset("MASS", "Boston", "medv")
+
+
+def load_cpu_performance() -> Bunch:
+    """CPU performance (MASS ``cpus``): 209 rows, 6 numeric features, target ``perf``.
+
+    The published linear estimate ``estperf`` is dropped (it is a model of the target, and
+    keeping it would leak); the vendor/model name is not numeric.
+    """
+    return load_rdataset("MASS", "cpus", "perf", drop=("estperf", "name"))
+
+
+def load_auto_mpg() -> Bunch:
+    """Auto MPG (ISLR ``Auto``): 392 rows (rows with missing horsepower removed upstream),
+    7 numeric features, target ``mpg``.  The report's Table 1 lists 301 rows."""
+    return load_rdataset("ISLR", "Auto", "mpg", drop=("name",))
+
+
+def make_wam_kinematics(
+    n_samples: int = 1000, *, random_state=None, margin: float = 0.1
+) -> Bunch:
+    """Simulated Barrett WAM: the first four joint angles -> end-effector position (mm).
+
+    Joints 1–4 are drawn uniformly inside their limits (shrunk by ``margin`` rad); joints
+    5–7 are held at 0, so the position depends on the four inputs only.  Positions come from
+    the DH model of :class:`npml.robotics.BarrettWAM`.
+
+    Returns
+    -------
+    data : Bunch
+        ``data`` (n_samples, 4) joint angles in rad, ``target`` (n_samples, 3) end-effector
+        position in mm.
+    """
+    from ..robotics import BarrettWAM
+
+    rng = check_random_state(random_state)
+    wam = BarrettWAM()
+    lo, hi = wam.joint_limits[:4, 0] + margin, wam.joint_limits[:4, 1] - margin
+    q4 = rng.uniform(lo, hi, size=(n_samples, 4))
+    q = np.zeros((n_samples, 7))
+    q[:, :4] = q4
+    pos = wam.forward_kinematics(q) * 1000.0
+    return Bunch(data=q4, target=pos, feature_names=[f"q{i + 1}" for i in range(4)],
+                 target_name="end-effector position (mm)", source="npml.robotics.BarrettWAM")
 
 
 def make_sinc(

@@ -156,6 +156,12 @@ default=0.0
         self.refit_hyperparameters = refit_hyperparameters
         self.random_state = random_state
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
+
     def _check_lambdas(self) -> np.ndarray:
         lam = np.asarray(self.lambdas, dtype=float).ravel()
         if lam.size == 0:
@@ -185,14 +191,17 @@ default=0.0
         ----------
         X : array-like of shape (n_samples, n_features)
             Training inputs as observed (with input noise ``input_noise``).
-        y : array-like of shape (n_samples,)
+        y : array-like of shape (n_samples,) or (n_samples, n_targets)
+            Several targets need a base model that predicts several targets.
 
         Returns
         -------
         self : SIMEXRegressor
         """
         self._validate_params()
-        X, y = validate_data(self, X, y, y_numeric=True)
+        X, y = validate_data(self, X, y, y_numeric=True, multi_output=True)
+        if y.ndim == 2 and y.shape[1] == 1:
+            y = y[:, 0]
         grid = self._check_lambdas()
         S = check_input_noise(self.input_noise, X.shape[1])
         rng = check_random_state(self.random_state)
@@ -230,8 +239,8 @@ default=0.0
 
         Returns
         -------
-        curves : ndarray of shape (n_lambdas, n_samples)
-        std : ndarray of shape (n_lambdas, n_samples), optional
+        curves : ndarray of shape (n_lambdas, n_samples) or (n_lambdas, n_samples, n_targets)
+        std : ndarray of the same shape, optional
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
@@ -263,13 +272,15 @@ default=0.0
 
         Returns
         -------
-        y : ndarray of shape (n_samples,)
-        std : ndarray of shape (n_samples,), optional
+        y : ndarray of shape (n_samples,) or (n_samples, n_targets)
+        std : ndarray of the same shape, optional
         """
+
+        def ext(values):
+            flat = values.reshape(values.shape[0], -1)
+            return extrapolate(self.lambdas_, flat, self.extrapolation).reshape(values.shape[1:])
+
         if return_std:
             curves, stds = self.predict_curves(X, return_std=True)
-            mean = extrapolate(self.lambdas_, curves, self.extrapolation)
-            var = extrapolate(self.lambdas_, stds**2, self.extrapolation)
-            return mean, np.sqrt(np.clip(var, 0.0, None))
-        curves = self.predict_curves(X)
-        return extrapolate(self.lambdas_, curves, self.extrapolation)
+            return ext(curves), np.sqrt(np.clip(ext(stds**2), 0.0, None))
+        return ext(self.predict_curves(X))

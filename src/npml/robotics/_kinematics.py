@@ -1,0 +1,103 @@
+"""Forward kinematics of the 7-DoF Barrett WAM from its standard DH parameters.
+
+DH parameters (alpha, a, d) per joint and joint limits are Barrett's published values for
+the 7-DoF wrist configuration (lengths in metres, angles in radians).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BarrettWAM", "dh_transform"]
+
+
+def dh_transform(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndarray:
+    """Standard DH link transforms ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``.
+
+    Parameters
+    ----------
+    theta : ndarray of shape (n,)
+    alpha, a, d : float
+
+    Returns
+    -------
+    T : ndarray of shape (n, 4, 4)
+    """
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    T = np.zeros((theta.shape[0], 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, d
+    T[:, 3, 3] = 1.0
+    return T
+
+
+class BarrettWAM:
+    """Kinematic model of the 7-DoF Barrett WAM arm.
+
+    Attributes
+    ----------
+    dh : ndarray of shape (7, 3)
+        ``(alpha, a, d)`` of each joint.
+    joint_limits : ndarray of shape (7, 2)
+        Lower and upper joint limits (rad).
+    """
+
+    dh = np.array(
+        [
+            [-np.pi / 2, 0.0, 0.0],
+            [np.pi / 2, 0.0, 0.0],
+            [-np.pi / 2, 0.045, 0.55],
+            [np.pi / 2, -0.045, 0.0],
+            [-np.pi / 2, 0.0, 0.30],
+            [np.pi / 2, 0.0, 0.0],
+            [-np.pi / 2, 0.0, 0.0609],
+        ]
+    )
+    joint_limits = np.array(
+        [
+            [-2.6, 2.6],
+            [-1.985, 1.985],
+            [-2.8, 2.8],
+            [-0.9, np.pi],
+            [-4.8, 1.3],
+            [-1.5707, 1.5707],
+            [-2.95, 2.95],
+        ]
+    )
+    n_joints = 7
+
+    def link_transforms(self, q) -> np.ndarray:
+        """Base-to-link transforms of every joint frame.
+
+        Parameters
+        ----------
+        q : array-like of shape (n, 7) or (7,)
+
+        Returns
+        -------
+        T : ndarray of shape (n, 7, 4, 4)
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if q.shape[1] != self.n_joints:
+            raise ValueError(f"q must have {self.n_joints} joint angles per row; got {q.shape}.")
+        out = np.empty((q.shape[0], self.n_joints, 4, 4))
+        T = np.broadcast_to(np.eye(4), (q.shape[0], 4, 4))
+        for j, (alpha, a, d) in enumerate(self.dh):
+            T = T @ dh_transform(q[:, j], alpha, a, d)
+            out[:, j] = T
+        return out
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        """End-effector (flange) position in metres.
+
+        Parameters
+        ----------
+        q : array-like of shape (n, 7) or (7,)
+
+        Returns
+        -------
+        x : ndarray of shape (n, 3)
+        """
+        return self.link_transforms(q)[:, -1, :3, 3]
