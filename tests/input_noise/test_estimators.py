@@ -136,7 +136,7 @@ def test_extrapolants_recover_their_own_families():
     quad = a + b * lam[:, None] + c * lam[:, None] ** 2
     np.testing.assert_allclose(extrapolate(lam, quad, "quadratic"), a - b + c)
     np.testing.assert_allclose(extrapolate(lam, a + b * lam[:, None], "linear"), a - b)
-    cc = 3.0
+    cc = 4.0
     rational = a + b / (cc + lam[:, None])
     np.testing.assert_allclose(
         extrapolate(lam, rational, "rational"), a + b / (cc - 1.0), rtol=1e-3
@@ -212,3 +212,16 @@ def test_nigp_learns_the_input_noise_and_reduces_to_a_gp_without_it(rng):
     gp_pred = gp.predict(GRID) * yc.std() + yc.mean()
     assert clean.input_noise_variance_[0] < 0.01
     np.testing.assert_allclose(clean.predict(GRID), gp_pred, atol=0.02)
+
+
+def test_simex_reuses_gp_hyperparameters_inside_a_pipeline():
+    X, y = _noisy_sinc(1, n=60)
+    model = SIMEXRegressor(
+        make_pipeline(StandardScaler(), _gp()), input_noise=0.5, n_replicates=2, random_state=0
+    ).fit(X, y)
+    k0 = model.models_[0][0][-1].kernel_
+    for row in model.models_[1:]:
+        for m in row:
+            assert m[-1].kernel_ == k0  # learned once at lambda = 0, then fixed
+    mean, std = model.predict(GRID[:4], return_std=True)
+    assert np.all(np.isfinite(mean)) and np.all(std >= 0)

@@ -17,8 +17,9 @@ def test_link_lengths_are_preserved_under_any_posture(rng):
     T = wam.link_transforms(q)
     # Rotations stay orthonormal.
     R = T[:, :, :3, :3]
-    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12
+    )
     # Shoulder-to-elbow distance is fixed by the DH lengths: sqrt(0.55^2 + 0.045^2).
     elbow = T[:, 2, :3, 3]
     np.testing.assert_allclose(np.linalg.norm(elbow, axis=1), np.hypot(0.55, 0.045))

@@ -84,13 +84,14 @@ def load_auto_mpg() -> Bunch:
 
 
 def make_wam_kinematics(
-    n_samples: int = 1000, *, random_state=None, margin: float = 0.1
+    n_samples: int = 1000, *, random_state=None, range_fraction: float = 0.5
 ) -> Bunch:
     """Simulated Barrett WAM: the first four joint angles -> end-effector position (mm).
 
-    Joints 1–4 are drawn uniformly inside their limits (shrunk by ``margin`` rad); joints
-    5–7 are held at 0, so the position depends on the four inputs only.  Positions come from
-    the DH model of :class:`npml.robotics.BarrettWAM`.
+    Joints 1–4 are drawn uniformly from the middle ``range_fraction`` of their limits (the
+    whole range folds the arm onto itself, far from any tracking task); joints 5–7 are held
+    at 0, so the position depends on the four inputs only.  Positions come from the DH model
+    of :class:`npml.robotics.BarrettWAM`.
 
     Returns
     -------
@@ -100,15 +101,22 @@ def make_wam_kinematics(
     """
     from ..robotics import BarrettWAM
 
+    if not 0 < range_fraction <= 1:
+        raise ValueError(f"range_fraction must be in (0, 1]; got {range_fraction}.")
     rng = check_random_state(random_state)
     wam = BarrettWAM()
-    lo, hi = wam.joint_limits[:4, 0] + margin, wam.joint_limits[:4, 1] - margin
-    q4 = rng.uniform(lo, hi, size=(n_samples, 4))
+    lo, hi = wam.joint_limits[:4, 0], wam.joint_limits[:4, 1]
+    mid, half = (lo + hi) / 2, range_fraction * (hi - lo) / 2
     q = np.zeros((n_samples, 7))
-    q[:, :4] = q4
+    q[:, :4] = rng.uniform(mid - half, mid + half, size=(n_samples, 4))
     pos = wam.forward_kinematics(q) * 1000.0
-    return Bunch(data=q4, target=pos, feature_names=[f"q{i + 1}" for i in range(4)],
-                 target_name="end-effector position (mm)", source="npml.robotics.BarrettWAM")
+    return Bunch(
+        data=q[:, :4],
+        target=pos,
+        feature_names=[f"q{i + 1}" for i in range(4)],
+        target_name="end-effector position (mm)",
+        source="npml.robotics.BarrettWAM",
+    )
 
 
 def make_sinc(

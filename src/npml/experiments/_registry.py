@@ -10,6 +10,7 @@ plain sentence wherever ours differ.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -99,8 +100,14 @@ class Experiment:
     func: Callable[[Context], Result]
 
     def run(self, ctx: Context) -> tuple[Result, float]:
+        from sklearn.exceptions import ConvergenceWarning
+
         start = time.perf_counter()
-        result = self.func(ctx)
+        with warnings.catch_warnings():
+            # Optimiser chatter (L-BFGS iteration limits, length scales at a bound) would
+            # bury the progress output; the results, not the warnings, are the report.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            result = self.func(ctx)
         return result, time.perf_counter() - start
 
 

@@ -47,6 +47,13 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         Alternations between computing slopes and optimising the marginal likelihood.
     n_restarts_optimizer : int, default=0
         Restarts of the initial (standard GP) hyperparameter fit.
+    fit_initial_gp : bool, default=True
+        Start from a standard GP fitted by marginal likelihood (``kernel`` + white noise).
+        ``False`` starts directly from ``kernel`` and ``initial_noise`` (for example the
+        hyperparameters of a GP already fitted to the same data), saving that fit.
+    initial_noise : float, default=0.1
+        Starting output-noise variance (of the standardised target) when
+        ``fit_initial_gp=False``.
     max_optimizer_iter : int, default=200
         L-BFGS-B iterations per alternation.
     random_state : int, RandomState instance or None, default=None
@@ -88,6 +95,8 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         "input_noise": [None, "array-like", Interval(Real, 0, None, closed="left")],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
         "n_restarts_optimizer": [Interval(Integral, 0, None, closed="left")],
+        "fit_initial_gp": ["boolean"],
+        "initial_noise": [Interval(Real, 0, None, closed="neither")],
         "max_optimizer_iter": [Interval(Integral, 1, None, closed="left")],
         "random_state": ["random_state"],
     }
@@ -99,6 +108,8 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         input_noise=None,
         n_iter=2,
         n_restarts_optimizer=0,
+        fit_initial_gp=True,
+        initial_noise=0.1,
         max_optimizer_iter=200,
         random_state=None,
     ):
@@ -106,6 +117,8 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         self.input_noise = input_noise
         self.n_iter = n_iter
         self.n_restarts_optimizer = n_restarts_optimizer
+        self.fit_initial_gp = fit_initial_gp
+        self.initial_noise = initial_noise
         self.max_optimizer_iter = max_optimizer_iter
         self.random_state = random_state
 
@@ -160,7 +173,7 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y, y_numeric=True)
-        _n, d = X.shape
+        n, d = X.shape
         rng = check_random_state(self.random_state)
         self._y_mean = float(y.mean())
         self._y_std = float(y.std()) or 1.0
@@ -175,19 +188,23 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
             s0 = np.broadcast_to(np.asarray(self.input_noise, dtype=float), (d,)) ** 2
             if np.any(~np.isfinite(s0)):
                 raise ValueError("input_noise contains NaN or infinity.")
-        # Stage 0: a standard GP gives the starting kernel, noise and slopes.
-        gpr = GaussianProcessRegressor(
-            kernel + WhiteKernel(0.1, noise_level_bounds=(1e-6, 1e1)),
-            n_restarts_optimizer=self.n_restarts_optimizer,
-            random_state=rng,
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            gpr.fit(X, yn)
-        kern = gpr.kernel_.k1
-        noise = float(gpr.kernel_.k2.noise_level)
+        if self.fit_initial_gp:
+            # Stage 0: a standard GP gives the starting kernel, noise and slopes.
+            gpr = GaussianProcessRegressor(
+                kernel + WhiteKernel(0.1, noise_level_bounds=(1e-6, 1e1)),
+                n_restarts_optimizer=self.n_restarts_optimizer,
+                random_state=rng,
+            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                gpr.fit(X, yn)
+            kern = gpr.kernel_.k1
+            noise = float(gpr.kernel_.k2.noise_level)
+            alpha = gpr.alpha_
+        else:
+            kern, noise = kernel, float(self.initial_noise)
+            alpha = cho_solve(cho_factor(kern(X) + noise * np.eye(n), lower=True), yn)
         s = np.maximum(s0, 1e-12)
-        alpha = gpr.alpha_
         s_bounds = np.log(np.stack([1e-10 * x_sd**2 + 1e-300, 4.0 * x_sd**2], axis=1))
         for _ in range(self.n_iter):
             slopes = self._slopes(kern, X, alpha)

@@ -17,7 +17,9 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.compose import TransformedTargetRegressor
 from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.pipeline import Pipeline
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -27,7 +29,7 @@ from ._hessians import check_input_noise
 
 __all__ = ["SIMEXRegressor", "extrapolate"]
 
-_RATIONAL_C = np.geomspace(1.02, 200.0, 80)  # candidate c > 1 keeps c + lambda > 0 at -1
+_RATIONAL_C = np.geomspace(2.0, 200.0, 80)  # c >= 2 keeps the pole >= 1 beyond lambda = -1
 
 
 def _design(lambdas: np.ndarray, kind: str) -> np.ndarray:
@@ -46,7 +48,7 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
         One curve per column (for example one test point each).
     kind : {"linear", "quadratic", "rational"}
         ``a + b l``, ``a + b l + c l^2`` (least squares), or ``a + b / (c + l)``: for the
-        rational extrapolant ``c`` is profiled over a log-grid in (1, 200] with (a, b) solved
+        rational extrapolant ``c`` is profiled over a log-grid in [2, 200] with (a, b) solved
         by least squares for each candidate and the best ``c`` kept per curve (``c > 1``
         keeps the pole away from ``l = -1``).
     at : float, default=-1.0
@@ -74,6 +76,34 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
     return best
 
 
+def _final_estimator(model):
+    """The innermost fitted model of a Pipeline / TransformedTargetRegressor chain."""
+    if isinstance(model, Pipeline):
+        return _final_estimator(model.steps[-1][1])
+    if isinstance(model, TransformedTargetRegressor):
+        return _final_estimator(
+            model.regressor_ if hasattr(model, "regressor_") else model.regressor
+        )
+    return model
+
+
+def _gp_param_path(model) -> str | None:
+    """``set_params`` path to a GaussianProcessRegressor inside ``model`` ("" for itself)."""
+    if isinstance(model, GaussianProcessRegressor):
+        return ""
+    if isinstance(model, Pipeline):
+        name, last = model.steps[-1]
+        inner = _gp_param_path(last)
+        return None if inner is None else (f"{name}__{inner}" if inner else name)
+    return None
+
+
+def _get_nested(model, path: str):
+    for part in filter(None, path.split("__")):
+        model = model.named_steps[part] if isinstance(model, Pipeline) else getattr(model, part)
+    return model
+
+
 class SIMEXRegressor(RegressorMixin, BaseEstimator):
     """Simulation-extrapolation regression for inputs with known noise (report §4.2).
 
@@ -94,7 +124,8 @@ default=0.0
     extrapolation : {"quadratic", "linear", "rational"}, default="quadratic"
         The extrapolant in lambda (see :func:`extrapolate`).
     refit_hyperparameters : bool, default=False
-        For a ``GaussianProcessRegressor`` base: relearn the kernel hyperparameters on every
+        For a ``GaussianProcessRegressor`` base (alone or as the last step of a
+        ``Pipeline``): relearn the kernel hyperparameters on every
         replicate (slow), or learn them once on the data as given and reuse them (default; the
         per-lambda fits then differ only in their data).
     random_state : int, RandomState instance or None, default=None
@@ -210,8 +241,13 @@ default=0.0
         base = default_gp() if self.estimator is None else clone(self.estimator)
         first = clone(base).fit(X, y)
         template = base
-        if isinstance(first, GaussianProcessRegressor) and not self.refit_hyperparameters:
-            template = clone(base).set_params(kernel=first.kernel_, optimizer=None)
+        gp_path = _gp_param_path(first)
+        if gp_path is not None and not self.refit_hyperparameters:
+            fitted_gp = _get_nested(first, gp_path)
+            prefix = f"{gp_path}__" if gp_path else ""
+            template = clone(base).set_params(
+                **{f"{prefix}kernel": fitted_gp.kernel_, f"{prefix}optimizer": None}
+            )
         models = [[first]]
         for lam in grid[1:]:
             row = []
@@ -222,8 +258,9 @@ default=0.0
         self.lambdas_ = grid
         self.models_ = models
         self.input_noise_cov_ = S
-        self._probabilistic = isinstance(first, GaussianProcessRegressor) or hasattr(
-            first, "_kernel_expansion"
+        final = _final_estimator(first)
+        self._probabilistic = isinstance(final, GaussianProcessRegressor) or hasattr(
+            final, "_kernel_expansion"
         )
         return self
 
