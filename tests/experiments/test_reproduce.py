@@ -41,6 +41,17 @@ def test_quick_gp_report_writes_html_figures_and_json(tmp_path):
     assert "The report beside ours" in page
 
 
+def test_single_experiments_can_be_selected(tmp_path):
+    record = reproduce(["gp/gp-derivatives", "input-noise/figures-7-8"], out=tmp_path,
+                       quick=True, show_progress=False)
+    assert list(record["sections"]) == ["gp", "input-noise"]
+    assert list(record["sections"]["gp"]) == ["gp-derivatives"]
+    block = record["sections"]["input-noise"]["figures-7-8"]
+    assert "Figures 7 and 8" in block["reproduces"] and block["comparisons"]
+    with pytest.raises(ValueError, match="unknown experiment"):
+        reproduce(["gp/nope"], out=tmp_path)
+
+
 def test_unknown_and_missing_sections_are_refused(tmp_path, capsys):
     with pytest.raises(ValueError, match="unknown section"):
         reproduce(["nope"], out=tmp_path)

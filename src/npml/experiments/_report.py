@@ -110,7 +110,8 @@ def reproduce(
     Parameters
     ----------
     sections : list of str or None
-        Report sections to run (``None``: every section that has experiments).
+        Report sections to run, each ``"section"`` or ``"section/experiment"`` (``None``:
+        every section that has experiments).
     out : path, default="npml-report"
         Output folder (created if needed).
     quick : bool, default=False
@@ -131,15 +132,25 @@ def reproduce(
     import matplotlib.pyplot as plt
 
     have = available_sections()
-    sections = list(have) if not sections else list(dict.fromkeys(sections))
-    unknown = [s for s in sections if s not in SECTIONS]
-    if unknown:
-        raise ValueError(f"unknown section(s) {unknown}; available: {have}")
-    missing = [s for s in sections if s not in have]
-    if missing:
-        raise ValueError(
-            f"section(s) {missing} have no experiments yet in this version; available: {have}"
-        )
+    wanted: dict[str, set[str] | None] = {}
+    for item in sections or have:
+        section, _, key = item.partition("/")
+        if section not in SECTIONS:
+            raise ValueError(f"unknown section(s) [{section!r}]; available: {have}")
+        if section not in have:
+            raise ValueError(
+                f"section(s) [{section!r}] have no experiments yet in this version; "
+                f"available: {have}"
+            )
+        if key:
+            keys = {e.key for e in experiments_for(section)}
+            if key not in keys:
+                raise ValueError(f"unknown experiment {item!r}; {section} has {sorted(keys)}")
+            if wanted.get(section, set()) is not None:
+                wanted.setdefault(section, set()).add(key)
+        else:
+            wanted[section] = None  # the whole section
+    sections = [s for s in SECTIONS if s in wanted]
     out = Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     ctx = Context(quick=quick, seed=seed, show_progress=show_progress)
@@ -160,6 +171,8 @@ def reproduce(
         toc.append(f"<li><a href='#{section}'>{html.escape(SECTIONS[section])}</a><ul>")
         record["sections"][section] = {}
         for exp in experiments_for(section):
+            if wanted[section] is not None and exp.key not in wanted[section]:
+                continue
             print(f"[npml reproduce] {section}/{exp.key}: {exp.title}", flush=True)
             result, seconds = exp.run(ctx)
             fig_files = {}

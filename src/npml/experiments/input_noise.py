@@ -129,6 +129,20 @@ FUNCTIONS = {
 }
 
 
+def _figure6_job(fname, sigma, seed, n, seed0):
+    """One (function, noise level, seed) cell of Figure 6, in a worker with one BLAS thread."""
+    with threadpool_limits(1), warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        f, (lo, hi) = FUNCTIONS[fname]
+        rng = np.random.default_rng([seed0, 1000 + seed])
+        x = rng.uniform(lo, hi, n)
+        X = (x + sigma * rng.standard_normal(n))[:, None]
+        y = f(x) + 0.05 * rng.standard_normal(n)
+        grid = np.linspace(lo + 0.5, hi - 0.5, 300)[:, None]
+        preds, _ = _fit_all(X, y, sigma, seed, nigp_iter=60)
+        return fname, sigma, {m: _rmse(p(grid), f(grid[:, 0])) for m, p in preds.items()}
+
+
 @experiment(
     "input-noise",
     "figure-6",
@@ -145,16 +159,11 @@ def figure_6(ctx: Context) -> Result:
     n = 120 if ctx.quick else 250
     results = {}
     jobs = [(f, s, k) for f in funcs for s in levels for k in range(seeds)]
-    for fname, sigma, seed in ctx.progress(jobs, "Figure 6", total=len(jobs)):
-        f, (lo, hi) = funcs[fname]
-        rng = ctx.rng(1000 + seed)
-        x = rng.uniform(lo, hi, n)
-        X = (x + sigma * rng.standard_normal(n))[:, None]
-        y = f(x) + 0.05 * rng.standard_normal(n)
-        grid = np.linspace(lo + 0.5, hi - 0.5, 300)[:, None]
-        preds, _ = _fit_all(X, y, sigma, seed, nigp_iter=60)
-        for m, p in preds.items():
-            results.setdefault((fname, m, sigma), []).append(_rmse(p(grid), f(grid[:, 0])))
+    runner = Parallel(n_jobs=1 if ctx.quick else 2, return_as="generator_unordered")
+    out = runner(delayed(_figure6_job)(f, s, k, n, ctx.seed) for f, s, k in jobs)
+    for fname, sigma, rmses in ctx.progress(out, "Figure 6", total=len(jobs)):
+        for m, r in rmses.items():
+            results.setdefault((fname, m, sigma), []).append(r)
     fig, axes = plt.subplots(1, len(funcs), figsize=(6 * len(funcs), 4), squeeze=False)
     rows = []
     for ax, fname in zip(axes[0], funcs, strict=True):
