@@ -54,25 +54,32 @@ def bench(name, repeats):
     _, tp = _median_time(lambda: gp.predict(Xte), repeats)
     rows["GP"] = (t, tp)
     gph, t = _median_time(
-        lambda: HessianCorrectedRegressor(_scaled_gp(d), input_noise=sigma).fit(Xn, ytr), repeats)
+        lambda: HessianCorrectedRegressor(_scaled_gp(d), input_noise=sigma).fit(Xn, ytr), repeats
+    )
     _, tp = _median_time(lambda: gph.predict(Xte), repeats)
     rows["GP+H"] = (t, tp)
     nn, t = _median_time(lambda: _nn(0).fit(Xn, ytr), repeats)
     _, tp = _median_time(lambda: nn.predict(Xte), repeats)
     rows["NN"] = (t, tp)
     nnh, t = _median_time(
-        lambda: HessianCorrectedRegressor(_nn(0), input_noise=sigma).fit(Xn, ytr), repeats)
+        lambda: HessianCorrectedRegressor(_nn(0), input_noise=sigma).fit(Xn, ytr), repeats
+    )
     _, tp = _median_time(lambda: nnh.predict(Xte), repeats)
     rows["NN+H"] = (t, tp)
     sim, t = _median_time(
-        lambda: SIMEXRegressor(_scaled_gp(d), input_noise=sigma, n_replicates=3,
-                               random_state=0).fit(Xn, ytr), repeats)
+        lambda: SIMEXRegressor(
+            _scaled_gp(d), input_noise=sigma, n_replicates=3, random_state=0
+        ).fit(Xn, ytr),
+        repeats,
+    )
     _, tp = _median_time(lambda: sim.predict(Xte), repeats)
     rows["SIMEX-GP"] = (t, tp)
     nigp, t = _median_time(
-        lambda: make_pipeline(*_scaled_gp(d)[:1], NIGPRegressor(n_iter=1, max_optimizer_iter=50,
-                                                                random_state=0)).fit(Xn, ytr),
-        repeats)
+        lambda: make_pipeline(
+            *_scaled_gp(d)[:1], NIGPRegressor(n_iter=1, max_optimizer_iter=50, random_state=0)
+        ).fit(Xn, ytr),
+        repeats,
+    )
     _, tp = _median_time(lambda: nigp.predict(Xte), repeats)
     rows["NIGP"] = (t, tp)
     models = {"GP": gp, "GP+H": gph, "NN": nn, "NN+H": nnh, "SIMEX-GP": sim, "NIGP": nigp}
@@ -81,11 +88,22 @@ def bench(name, repeats):
     for m, (tf, tp) in rows.items():
         b = base.get(m, m)
         rmse = float(np.sqrt(np.mean((models[m].predict(Xte) - yte) ** 2)))
-        out.append({"method": m, "fit_s": tf, "predict_s": tp, "base": b, "rmse": rmse,
-                    "fit_ratio": tf / rows[b][0], "predict_ratio": tp / rows[b][1]})
-        print(f"{name:26s} {m:9s} fit {tf:8.3f}s ({tf / rows[b][0]:6.1f}x {b})  "
-              f"predict {tp * 1e3:8.2f}ms ({tp / rows[b][1]:6.1f}x {b})  rmse {rmse:.4g}",
-              flush=True)
+        out.append(
+            {
+                "method": m,
+                "fit_s": tf,
+                "predict_s": tp,
+                "base": b,
+                "rmse": rmse,
+                "fit_ratio": tf / rows[b][0],
+                "predict_ratio": tp / rows[b][1],
+            }
+        )
+        print(
+            f"{name:26s} {m:9s} fit {tf:8.3f}s ({tf / rows[b][0]:6.1f}x {b})  "
+            f"predict {tp * 1e3:8.2f}ms ({tp / rows[b][1]:6.1f}x {b})  rmse {rmse:.4g}",
+            flush=True,
+        )
     return {"n_train": len(Xtr), "n_test": len(Xte), "d": d, "rows": out}
 
 
@@ -96,8 +114,11 @@ def main():
     warnings.simplefilter("ignore", ConvergenceWarning)
     results = {name: bench(name, args.repeats) for name in TABLE1}
     OUT.mkdir(exist_ok=True)
-    (OUT / "input_noise.json").write_text(json.dumps(
-        {"benchmark": "input_noise", "repeats": args.repeats, "results": results}, indent=1))
+    (OUT / "input_noise.json").write_text(
+        json.dumps(
+            {"benchmark": "input_noise", "repeats": args.repeats, "results": results}, indent=1
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -8,6 +8,15 @@ from sklearn.gaussian_process.kernels import RBF
 from sklearn.utils.estimator_checks import estimator_checks_generator, parametrize_with_checks
 
 from npml.gaussian_process import SparseOnlineGPRegressor
+from npml.hashing import (
+    ITQ,
+    HashingNearestNeighbors,
+    KernelLSH,
+    LinearSpectralHashing,
+    PCAHashing,
+    RandomHyperplaneLSH,
+    SpectralHashing,
+)
 from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
 from npml.utils import all_estimators
 
@@ -20,6 +29,13 @@ TEST_INSTANCES = {
     "HessianCorrectedRegressor": HessianCorrectedRegressor(_FAST_GP, input_noise=0.1),
     "SIMEXRegressor": SIMEXRegressor(_FAST_GP, input_noise=0.1, n_replicates=2, random_state=0),
     "NIGPRegressor": NIGPRegressor(n_iter=1, max_optimizer_iter=15, random_state=0),
+    "RandomHyperplaneLSH": RandomHyperplaneLSH(3, random_state=0),
+    "KernelLSH": KernelLSH(3, n_samples=20, random_state=0),
+    "SpectralHashing": SpectralHashing(3),
+    "LinearSpectralHashing": LinearSpectralHashing(1, shift="min"),
+    "PCAHashing": PCAHashing(1),
+    "ITQ": ITQ(1, random_state=0),
+    "HashingNearestNeighbors": HashingNearestNeighbors(PCAHashing(1), n_neighbors=2),
 }
 
 # Checks that are expected to fail, with the reason.  Keep this short and honest.
@@ -32,6 +48,13 @@ EXPECTED_N_CHECKS = {
     "HessianCorrectedRegressor": 53,
     "SIMEXRegressor": 53,
     "NIGPRegressor": 52,
+    "RandomHyperplaneLSH": 46,
+    "KernelLSH": 46,
+    "SpectralHashing": 46,
+    "LinearSpectralHashing": 46,
+    "PCAHashing": 46,
+    "ITQ": 46,
+    "HashingNearestNeighbors": 41,
 }
 
 

@@ -42,8 +42,12 @@ def test_quick_gp_report_writes_html_figures_and_json(tmp_path):
 
 
 def test_single_experiments_can_be_selected(tmp_path):
-    record = reproduce(["gp/gp-derivatives", "input-noise/figures-7-8"], out=tmp_path,
-                       quick=True, show_progress=False)
+    record = reproduce(
+        ["gp/gp-derivatives", "input-noise/figures-7-8"],
+        out=tmp_path,
+        quick=True,
+        show_progress=False,
+    )
     assert list(record["sections"]) == ["gp", "input-noise"]
     assert list(record["sections"]["gp"]) == ["gp-derivatives"]
     block = record["sections"]["input-noise"]["figures-7-8"]

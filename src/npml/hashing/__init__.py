@@ -1,0 +1,27 @@
+"""Binary hashing and fast Hamming-space search (report §5).
+
+Encoders (scikit-learn transformers): ``RandomHyperplaneLSH``, ``KernelLSH`` (with the
+pre-image variant of §5.1), ``SpectralHashing``, ``LinearSpectralHashing`` (Algorithm 1),
+``PCAHashing`` and ``ITQ``.  Search: ``HammingIndex`` (exact, compiled, ids, save/load) and
+``HashingNearestNeighbors`` (encoder + index + exact re-ranking).
+"""
+
+from ._base import BaseBinaryEncoder
+from ._index import HammingIndex, pack_bits, unpack_bits
+from ._lsh import KernelLSH, RandomHyperplaneLSH
+from ._neighbors import HashingNearestNeighbors
+from ._spectral import ITQ, LinearSpectralHashing, PCAHashing, SpectralHashing
+
+__all__ = [
+    "ITQ",
+    "BaseBinaryEncoder",
+    "HammingIndex",
+    "HashingNearestNeighbors",
+    "KernelLSH",
+    "LinearSpectralHashing",
+    "PCAHashing",
+    "RandomHyperplaneLSH",
+    "SpectralHashing",
+    "pack_bits",
+    "unpack_bits",
+]

@@ -1,0 +1,225 @@
+"""Spectral hashing (Weiss et al. 2008), linear spectral hashing (report §5.2, Algorithm 1),
+PCA hashing and iterative quantisation (Gong & Lazebnik 2011)."""
+
+from __future__ import annotations
+
+from numbers import Integral
+from typing import ClassVar
+
+import numpy as np
+from sklearn.utils._param_validation import Interval, StrOptions
+
+from ._base import BaseBinaryEncoder
+
+__all__ = ["ITQ", "LinearSpectralHashing", "PCAHashing", "SpectralHashing"]
+
+
+def _pca(X: np.ndarray, n_components: int):
+    mean = X.mean(0)
+    cov = np.cov(X - mean, rowvar=False, bias=True).reshape(X.shape[1], X.shape[1])
+    w, V = np.linalg.eigh(cov)
+    order = np.argsort(w)[::-1][:n_components]
+    return mean, V[:, order], w[order]
+
+
+class PCAHashing(BaseBinaryEncoder):
+    """PCA hashing: the signs of the top ``n_bits`` centred principal projections.
+
+    Attributes
+    ----------
+    mean_ : ndarray of shape (n_features,)
+    components_ : ndarray of shape (n_features, n_bits)
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n_bits": [Interval(Integral, 1, None, closed="left")]
+    }
+
+    def __init__(self, n_bits=32):
+        self.n_bits = n_bits
+
+    def _max_bits(self, n_samples, n_features):
+        return n_features
+
+    def _fit(self, X, rng):
+        self.mean_, self.components_, _ = _pca(X, self.n_bits)
+
+    def _project(self, X):
+        return (X - self.mean_) @ self.components_
+
+
+class ITQ(BaseBinaryEncoder):
+    """Iterative quantisation (Gong & Lazebnik 2011): PCA, then a learned rotation.
+
+    Alternates ``B = sign(V R)`` and the orthogonal Procrustes update of R (from the SVD of
+    ``V^T B``) to minimise the quantisation loss ``||B - V R||_F``.
+
+    Parameters
+    ----------
+    n_bits : int
+    n_iter : int, default=50
+    random_state : int, RandomState instance or None, default=None
+        Seeds the initial random rotation.
+
+    Attributes
+    ----------
+    mean_, components_ : as in PCAHashing
+    rotation_ : ndarray of shape (n_bits, n_bits)
+    quantization_loss_ : list of float
+        ``||B - V R||_F^2 / n`` after each iteration (non-increasing).
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n_bits": [Interval(Integral, 1, None, closed="left")],
+        "n_iter": [Interval(Integral, 0, None, closed="left")],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(self, n_bits=32, *, n_iter=50, random_state=None):
+        self.n_bits = n_bits
+        self.n_iter = n_iter
+        self.random_state = random_state
+
+    def _max_bits(self, n_samples, n_features):
+        return n_features
+
+    def _fit(self, X, rng):
+        self.mean_, self.components_, _ = _pca(X, self.n_bits)
+        V = (X - self.mean_) @ self.components_
+        R, _ = np.linalg.qr(rng.standard_normal((self.n_bits, self.n_bits)))
+        losses = []
+        for _ in range(self.n_iter):
+            B = np.where(V @ R >= 0, 1.0, -1.0)
+            U, _, Wt = np.linalg.svd(V.T @ B)
+            R = U @ Wt
+            losses.append(float(np.sum((B - V @ R) ** 2) / len(V)))
+        self.rotation_ = R
+        self.quantization_loss_ = losses
+
+    def _project(self, X):
+        return (X - self.mean_) @ self.components_ @ self.rotation_
+
+
+class SpectralHashing(BaseBinaryEncoder):
+    """Spectral hashing (Weiss, Torralba & Fergus 2008).
+
+    PCA, a bounding box per principal direction, and the analytical eigenfunctions of the
+    1-D Laplacian on each interval, ``sin(pi/2 + m pi (y - a) / (b - a))``; the ``n_bits``
+    modes with the smallest eigenvalues (``(m / (b - a))^2``, m >= 1) give the bits.
+
+    Attributes
+    ----------
+    mean_, components_ : PCA of the data (up to ``min(n_bits, n_features)`` components)
+    mins_, maxs_ : ndarray of shape (n_components,)
+        The bounding box.
+    modes_ : ndarray of shape (n_bits, 2), int
+        ``(component, m)`` of each bit.
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n_bits": [Interval(Integral, 1, None, closed="left")]
+    }
+
+    def __init__(self, n_bits=32):
+        self.n_bits = n_bits
+
+    def _fit(self, X, rng):
+        n_pc = min(self.n_bits, X.shape[1])
+        self.mean_, self.components_, _ = _pca(X, n_pc)
+        Y = (X - self.mean_) @ self.components_
+        eps = 1e-10
+        self.mins_ = Y.min(0) - eps
+        self.maxs_ = Y.max(0) + eps
+        ranges = self.maxs_ - self.mins_
+        cand = [
+            (((m / ranges[c]) ** 2), c, m) for c in range(n_pc) for m in range(1, self.n_bits + 1)
+        ]
+        cand.sort()
+        self.modes_ = np.array([(c, m) for _, c, m in cand[: self.n_bits]], dtype=int)
+
+    def _project(self, X):
+        Y = (X - self.mean_) @ self.components_
+        c, m = self.modes_[:, 0], self.modes_[:, 1]
+        omega = m * np.pi / (self.maxs_[c] - self.mins_[c])
+        return np.sin(np.pi / 2 + omega * (Y[:, c] - self.mins_[c]))
+
+
+class LinearSpectralHashing(BaseBinaryEncoder):
+    """Linear spectral hashing (report §5.2, Algorithm 1; Bodó & Csató 2013, 2014).
+
+    With data rows x_i, affinities ``W = X X^T`` and degrees ``d_i = x_i^T sum_j x_j``
+    (``D = diag(X^T X 1)`` in the report's column notation), the n x n normalised affinity
+    ``D^{-1/2} X X^T D^{-1/2}`` and the d x d matrix ``X^T D^{-1} X`` share their non-zero
+    eigenvalues, so training is O(n d^2).  The top eigenvector (eigenvalue 1, the degree
+    vector) is trivial and dropped; eigenvectors ``u_2 .. u_{r+1}`` of ``X^T D^{-1} X`` give
+    linear codes ``f_i(x) = x^T u_i``, whose signs on the training points are exactly the
+    signs of the spectral-clustering eigenvectors (``X u_i = sqrt(e_i) D^{1/2} v_i``).
+
+    The degrees must be positive (true for non-negative features such as tf-idf or pixels).
+
+    Parameters
+    ----------
+    n_bits : int
+        At most n_features - 1.
+    shift : {"error", "min"}, default="error"
+        Data whose degrees are not all positive: ``"error"`` refuses it with a clear message;
+        ``"min"`` subtracts each feature's training minimum less a small margin (0.1% of the
+        feature's range + 0.001; learned at fit, applied at transform), so that every
+        training feature is positive.
+
+    Attributes
+    ----------
+    projections_ : ndarray of shape (n_features, n_bits)
+        ``u_2 .. u_{n_bits+1}``.
+    eigenvalues_ : ndarray of shape (n_bits + 1,)
+        Including the trivial top eigenvalue (1 up to round-off).
+    offset_ : ndarray of shape (n_features,)
+        The shift subtracted before projecting (zeros with ``shift="error"``).
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n_bits": [Interval(Integral, 1, None, closed="left")],
+        "shift": [StrOptions({"error", "min"})],
+    }
+
+    def __init__(self, n_bits=32, *, shift="error"):
+        self.n_bits = n_bits
+        self.shift = shift
+
+    def _max_bits(self, n_samples, n_features):
+        return n_features - 1
+
+    def _fit(self, X, rng):
+        if self.shift == "min":
+            # A margin below the minimum keeps every shifted row strictly positive, so no
+            # degree is 0 (a row at the minimum of every feature would have degree 0).
+            lo, hi = X.min(0), X.max(0)
+            self.offset_ = lo - 1e-3 * (hi - lo + 1.0)
+        else:
+            self.offset_ = np.zeros(X.shape[1])
+        Z = X - self.offset_
+        total = Z.sum(0)
+        M = _degree_normalised_gram(Z, total)
+        self._set_eigen(M)
+
+    def _set_eigen(self, M):
+        w, U = np.linalg.eigh(0.5 * (M + M.T))
+        order = np.argsort(w)[::-1][: self.n_bits + 1]
+        self.eigenvalues_ = w[order]
+        self.projections_ = U[:, order[1:]]
+
+    def _project(self, X):
+        return (X - self.offset_) @ self.projections_
+
+
+def _degree_normalised_gram(Z: np.ndarray, total: np.ndarray) -> np.ndarray:
+    """``Z^T D^{-1} Z`` with degrees ``Z @ total``; refuses non-positive degrees."""
+    deg = Z @ total
+    if np.any(deg <= 0):
+        bad = int(np.sum(deg <= 0))
+        raise ValueError(
+            f"linear spectral hashing needs positive degrees x_i . sum_j x_j, but {bad} "
+            "sample(s) have degree <= 0 (the features are not non-negative). Use non-negative "
+            "features (e.g. MinMaxScaler) or LinearSpectralHashing(shift='min')."
+        )
+    return Z.T @ (Z / deg[:, None])
