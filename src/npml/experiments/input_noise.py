@@ -166,33 +166,48 @@ def figure_6(ctx: Context) -> Result:
             results.setdefault((fname, m, sigma), []).append(r)
     fig, axes = plt.subplots(1, len(funcs), figsize=(6 * len(funcs), 4), squeeze=False)
     rows = []
+
+    def stat(fname, m, q):
+        return np.array([np.quantile(results[(fname, m, s)], q) for s in levels])
+
     for ax, fname in zip(axes[0], funcs, strict=True):
         for m in METHODS:
-            mean = np.array([np.mean(results[(fname, m, s)]) for s in levels])
-            sd = np.array([np.std(results[(fname, m, s)]) for s in levels])
-            ax.plot(levels, mean, "o-", label=m)
-            ax.fill_between(levels, mean - sd, mean + sd, alpha=0.15)
-            rows.append([fname, m, *[float(v) for v in mean]])
+            med = stat(fname, m, 0.5)
+            ax.plot(levels, med, "o-", label=m)
+            ax.fill_between(levels, stat(fname, m, 0.25), stat(fname, m, 0.75), alpha=0.15)
+            rows.append([fname, m, *[float(v) for v in med]])
         ax.set_xlabel("input-noise standard deviation σ")
-        ax.set_ylabel("test RMSE (clean inputs)")
+        ax.set_ylabel("test RMSE (clean inputs), median and quartiles")
         ax.set_title(fname)
         ax.legend(fontsize=8)
     fig.tight_layout()
 
-    def mean_of(fname, m):
-        return np.array([np.mean(results[(fname, m, s)]) for s in levels])
+    def median_of(fname, m):
+        return stat(fname, m, 0.5)
 
-    wins_gp = sum(int(np.sum(mean_of(fn, "GP+H") <= mean_of(fn, "GP") + 1e-12)) for fn in funcs)
+    # Runs where the second-order correction broke down (the fitted length scale fell below
+    # the noise level, so the Taylor expansion of eq. 19 no longer holds).
+    blowups = sum(
+        int(np.sum(np.array(results[(fn, "GP+H", s)]) > 10 * np.array(results[(fn, "GP", s)])))
+        for fn in funcs for s in levels
+    )
+    n_runs = len(funcs) * len(levels) * seeds
+    wins_gp = sum(
+        int(np.sum(median_of(fn, "GP+H") <= median_of(fn, "GP") + 1e-12)) for fn in funcs
+    )
     total = len(funcs) * len(levels)
     f0 = next(iter(funcs))
-    gain = mean_of(f0, "GP") - mean_of(f0, "GP+H")
+    gain = median_of(f0, "GP") - median_of(f0, "GP+H")
     grows = bool(gain[-1] > gain[0])
     return Result(
         summary=(
             f"GP+H is at least as good as the GP in {wins_gp} of {total} (function, noise "
-            f"level) cells, averaged over {seeds} seeds; on {f0} its advantage "
+            f"level) cells, by the median over {seeds} seeds; on {f0} its advantage "
             f"{'grows' if grows else 'does not grow'} with the noise level "
-            f"(from {gain[0]:.4f} to {gain[-1]:.4f} RMSE)."
+            f"(from {gain[0]:.4f} to {gain[-1]:.4f} RMSE). The correction broke down "
+            f"(RMSE > 10× the GP's) in {blowups} of {n_runs} runs: where the fitted length "
+            "scale falls below the input-noise level the second-order expansion of eq. (19) "
+            "does not hold, so medians and quartiles are shown."
         ),
         figures={"figure6": fig},
         tables=[

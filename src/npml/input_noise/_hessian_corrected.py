@@ -37,7 +37,10 @@ class HessianCorrectedRegressor(MetaEstimatorMixin, RegressorMixin, BaseEstimato
 
         f(x) ~= g(x) - 1/2 tr(Sigma H_g(x)),
 
-    with the exact Hessian ``H_g`` of the fitted model.  The report writes
+    with the exact Hessian ``H_g`` of the fitted model.  The expansion assumes the noise is
+    small against the scale on which ``g`` curves: a model that has fitted length scales
+    below the noise level (for example a GP overfitting very noisy data) has huge Hessians,
+    and the correction can then be far off.  The report writes
     ``sigma^T H sigma``; for a diagonal Sigma that is the same second-order term, and the
     trace form also covers correlated noise.
 

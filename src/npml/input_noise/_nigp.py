@@ -16,7 +16,7 @@ from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, lapack
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.gaussian_process import GaussianProcessRegressor
@@ -144,7 +144,8 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         alpha = cho_solve(L, y, check_finite=False)
         n = y.shape[0]
         nll = 0.5 * y @ alpha + np.log(np.diag(L[0])).sum() + 0.5 * n * np.log(2 * np.pi)
-        Kinv = cho_solve(L, np.eye(n), check_finite=False)
+        inv, _ = lapack.dpotri(L[0], lower=True)  # K^-1 from the Cholesky factor
+        Kinv = np.tril(inv) + np.tril(inv, -1).T
         W = np.outer(alpha, alpha) - Kinv  # d nll / d Ky = -W / 2
         grad = np.empty_like(theta)
         if p:
