@@ -44,7 +44,13 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``npml`` command."""
     args = _parser().parse_args(argv)
-    from .experiments import SECTIONS, available_sections, experiments_for, reproduce
+    from .experiments import (
+        SECTIONS,
+        SelectionError,
+        available_sections,
+        experiments_for,
+        reproduce,
+    )
 
     if args.list:
         for section in available_sections():
@@ -60,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             show_progress=not args.no_progress,
         )
-    except ValueError as exc:
+    except SelectionError as exc:
         print(f"npml reproduce: error: {exc}", file=sys.stderr)
         return 2
     print(

@@ -23,10 +23,15 @@ __all__ = [
     "Context",
     "Experiment",
     "Result",
+    "SelectionError",
     "Table",
     "experiment",
     "experiments_for",
 ]
+
+
+class SelectionError(ValueError):
+    """An unknown or unavailable section or experiment was asked for."""
 
 
 @dataclass

@@ -11,7 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from ._registry import SECTIONS, Context, Result, available_sections, experiments_for
+from ._registry import (
+    SECTIONS,
+    Context,
+    Result,
+    SelectionError,
+    available_sections,
+    experiments_for,
+)
 
 __all__ = ["reproduce"]
 
@@ -136,16 +143,16 @@ def reproduce(
     for item in sections or have:
         section, _, key = item.partition("/")
         if section not in SECTIONS:
-            raise ValueError(f"unknown section(s) [{section!r}]; available: {have}")
+            raise SelectionError(f"unknown section(s) [{section!r}]; available: {have}")
         if section not in have:
-            raise ValueError(
+            raise SelectionError(
                 f"section(s) [{section!r}] have no experiments yet in this version; "
                 f"available: {have}"
             )
         if key:
             keys = {e.key for e in experiments_for(section)}
             if key not in keys:
-                raise ValueError(f"unknown experiment {item!r}; {section} has {sorted(keys)}")
+                raise SelectionError(f"unknown experiment {item!r}; {section} has {sorted(keys)}")
             if wanted.get(section, set()) is not None:
                 wanted.setdefault(section, set()).add(key)
         else:

@@ -189,12 +189,11 @@ def figure_6(ctx: Context) -> Result:
     # the noise level, so the Taylor expansion of eq. 19 no longer holds).
     blowups = sum(
         int(np.sum(np.array(results[(fn, "GP+H", s)]) > 10 * np.array(results[(fn, "GP", s)])))
-        for fn in funcs for s in levels
+        for fn in funcs
+        for s in levels
     )
     n_runs = len(funcs) * len(levels) * seeds
-    wins_gp = sum(
-        int(np.sum(median_of(fn, "GP+H") <= median_of(fn, "GP") + 1e-12)) for fn in funcs
-    )
+    wins_gp = sum(int(np.sum(median_of(fn, "GP+H") <= median_of(fn, "GP") + 1e-12)) for fn in funcs)
     total = len(funcs) * len(levels)
     f0 = next(iter(funcs))
     gain = median_of(f0, "GP") - median_of(f0, "GP+H")

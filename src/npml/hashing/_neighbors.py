@@ -7,7 +7,6 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
-from sklearn.metrics import pairwise_distances
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
@@ -29,8 +28,9 @@ class HashingNearestNeighbors(BaseEstimator):
     n_candidates : int, default=100
         Hamming candidates re-ranked with ``metric``; 0 returns the Hamming neighbours and
         Hamming distances without re-ranking (then X is not stored).
-    metric : str, default="euclidean"
-        Any metric of :func:`sklearn.metrics.pairwise_distances`.
+    metric : {"euclidean", "sqeuclidean", "manhattan", "cosine"} (or the aliases "l2", "l1",
+        "cityblock"), default="euclidean"
+        Metric of the exact re-ranking.
     n_threads : int or None, default=None
         Cores for the Hamming search.
 
@@ -110,15 +110,34 @@ class HashingNearestNeighbors(BaseEstimator):
         return (dist, ind) if return_distance else ind
 
     def _rerank(self, Q, I, k):
-        m = Q.shape[0]
+        """Exact distances to the Hamming candidates, vectorised over blocks of queries."""
+        m, r = I.shape
         dist = np.full((m, k), np.inf)
         ind = np.full((m, k), -1, dtype=np.int64)
-        for j in range(m):
-            cand = I[j][I[j] >= 0]
-            if cand.size == 0:
-                continue
-            d = pairwise_distances(Q[j : j + 1], self._X[cand], metric=self.metric)[0]
-            order = np.lexsort((cand, d))[:k]  # ties by smaller index
-            dist[j, : order.size] = d[order]
-            ind[j, : order.size] = cand[order]
+        block = max(1, 4_000_000 // max(1, r * Q.shape[1]))
+        for j0 in range(0, m, block):
+            cand = I[j0 : j0 + block]
+            valid = cand >= 0
+            C = self._X[np.where(valid, cand, 0)]  # (b, r, d)
+            q = Q[j0 : j0 + block, None, :]
+            if self.metric in ("euclidean", "l2", "sqeuclidean"):
+                d = np.einsum("brd,brd->br", C - q, C - q)
+                if self.metric != "sqeuclidean":
+                    d = np.sqrt(d)
+            elif self.metric in ("manhattan", "l1", "cityblock"):
+                d = np.abs(C - q).sum(2)
+            else:  # cosine
+                num = np.einsum("brd,bd->br", C, q[:, 0, :])
+                den = np.linalg.norm(C, axis=2) * np.linalg.norm(q[:, 0, :], axis=1)[:, None]
+                d = 1.0 - num / np.where(den > 0, den, 1.0)
+            d = np.where(valid, d, np.inf)
+            # lexicographic (distance, index) order: ties by the smaller index
+            order = np.lexsort((np.where(valid, cand, np.iinfo(np.int64).max), d), axis=1)
+            order = order[:, :k]
+            rows = np.arange(cand.shape[0])[:, None]
+            got = min(k, r)
+            dist[j0 : j0 + block, :got] = d[rows, order]
+            ind[j0 : j0 + block, :got] = np.where(
+                np.isfinite(d[rows, order]), cand[rows, order], -1
+            )
         return dist, ind
