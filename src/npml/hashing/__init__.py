@@ -3,10 +3,13 @@
 Encoders (scikit-learn transformers): ``RandomHyperplaneLSH``, ``KernelLSH`` (with the
 pre-image variant of §5.1), ``SpectralHashing``, ``LinearSpectralHashing`` (Algorithm 1),
 ``PCAHashing`` and ``ITQ``.  Search: ``HammingIndex`` (exact, compiled, ids, save/load) and
-``HashingNearestNeighbors`` (encoder + index + exact re-ranking).
+``HashingNearestNeighbors`` (encoder + index + exact re-ranking).  Dask arrays are accepted
+by ``fit``/``transform``/``encode`` of the linear encoders, and ``sharded_search`` searches
+codes sharded over a dask cluster.
 """
 
 from ._base import BaseBinaryEncoder
+from ._dask import sharded_search
 from ._index import HammingIndex, pack_bits, unpack_bits
 from ._lsh import KernelLSH, RandomHyperplaneLSH
 from ._neighbors import HashingNearestNeighbors
@@ -23,5 +26,6 @@ __all__ = [
     "RandomHyperplaneLSH",
     "SpectralHashing",
     "pack_bits",
+    "sharded_search",
     "unpack_bits",
 ]

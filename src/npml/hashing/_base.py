@@ -9,6 +9,7 @@ from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, Transfo
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ._dask import check_dask_input, encode_blocks, is_dask_array
 from ._index import pack_bits
 
 __all__ = ["BaseBinaryEncoder"]
@@ -53,7 +54,16 @@ class BaseBinaryEncoder(
         self
         """
         self._validate_params()
-        X = validate_data(self, X, dtype=np.float64)
+        if is_dask_array(X):
+            if not hasattr(self, "_fit_dask"):
+                raise ValueError(
+                    f"{type(self).__name__} cannot be fitted from a dask array; fit it on a "
+                    "numpy sample, or use RandomHyperplaneLSH, LinearSpectralHashing, "
+                    "PCAHashing or ITQ, which fit from dask arrays."
+                )
+            X = check_dask_input(self, X)
+        else:
+            X = validate_data(self, X, dtype=np.float64)
         limit = self._max_bits(*X.shape)
         if limit is not None and self.n_bits > limit:
             raise ValueError(
@@ -61,7 +71,10 @@ class BaseBinaryEncoder(
                 f"{X.shape[1]} feature(s); got n_bits={self.n_bits}."
             )
         rng = check_random_state(getattr(self, "random_state", None))
-        self._fit(X, rng)
+        if is_dask_array(X):
+            self._fit_dask(X, rng)
+        else:
+            self._fit(X, rng)
         return self
 
     @property
@@ -84,7 +97,11 @@ class BaseBinaryEncoder(
         Returns
         -------
         bits : ndarray of shape (n_samples, n_bits), uint8
+            A dask array (computed block by block) for a dask input.
         """
+        if is_dask_array(X):
+            check_is_fitted(self)
+            return encode_blocks(self, X, packed=False)
         return (self.project(X) >= 0).astype(np.uint8)
 
     def encode(self, X) -> np.ndarray:
@@ -93,6 +110,10 @@ class BaseBinaryEncoder(
         Returns
         -------
         codes : ndarray of shape (n_samples, ceil(n_bits / 8)), uint8
-            Bit j is bit ``j % 8`` (least significant first) of byte ``j // 8``.
+            Bit j is bit ``j % 8`` (least significant first) of byte ``j // 8``.  A dask
+            array for a dask input.
         """
+        if is_dask_array(X):
+            check_is_fitted(self)
+            return encode_blocks(self, X, packed=True)
         return pack_bits(self.transform(X))

@@ -52,6 +52,10 @@ class RandomHyperplaneLSH(BaseBinaryEncoder):
         self.mean_ = X.mean(0) if self.center else np.zeros(X.shape[1])
         self.hyperplanes_ = rng.standard_normal((X.shape[1], self.n_bits))
 
+    def _fit_dask(self, X, rng):
+        self.mean_ = X.mean(0).compute() if self.center else np.zeros(X.shape[1])
+        self.hyperplanes_ = rng.standard_normal((X.shape[1], self.n_bits))
+
     def _project(self, X):
         return (X - self.mean_) @ self.hyperplanes_
 

@@ -10,16 +10,22 @@ import numpy as np
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from ._base import BaseBinaryEncoder
+from ._dask import pca_from_moments, pca_moments
 
 __all__ = ["ITQ", "LinearSpectralHashing", "PCAHashing", "SpectralHashing"]
 
 
 def _pca(X: np.ndarray, n_components: int):
-    mean = X.mean(0)
-    cov = np.cov(X - mean, rowvar=False, bias=True).reshape(X.shape[1], X.shape[1])
-    w, V = np.linalg.eigh(cov)
-    order = np.argsort(w)[::-1][:n_components]
-    return mean, V[:, order], w[order]
+    # The same moment formulas as the dask path, so both give the same projections.
+    n = X.shape[0]
+    mean = X.sum(0) / n
+    cov = (X.T @ X) / n - np.outer(mean, mean)
+    return pca_from_moments(mean, cov, n_components)
+
+
+def _pca_dask(X, n_components: int):
+    mean, cov = pca_moments(X)
+    return pca_from_moments(mean, cov, n_components)
 
 
 class PCAHashing(BaseBinaryEncoder):
@@ -43,6 +49,9 @@ class PCAHashing(BaseBinaryEncoder):
 
     def _fit(self, X, rng):
         self.mean_, self.components_, _ = _pca(X, self.n_bits)
+
+    def _fit_dask(self, X, rng):
+        self.mean_, self.components_, _ = _pca_dask(X, self.n_bits)
 
     def _project(self, X):
         return (X - self.mean_) @ self.components_
@@ -86,13 +95,28 @@ class ITQ(BaseBinaryEncoder):
     def _fit(self, X, rng):
         self.mean_, self.components_, _ = _pca(X, self.n_bits)
         V = (X - self.mean_) @ self.components_
+        self._iterate(V, rng, lambda *arrays: arrays)
+
+    def _fit_dask(self, X, rng):
+        import dask
+
+        self.mean_, self.components_, _ = _pca_dask(X, self.n_bits)
+        V = ((X - self.mean_) @ self.components_).persist()
+        self._iterate(V, rng, dask.compute)
+
+    def _iterate(self, V, rng, compute):
+        """Alternate B = sign(V R) and the Procrustes update; ``compute`` evaluates sums."""
         R, _ = np.linalg.qr(rng.standard_normal((self.n_bits, self.n_bits)))
         losses = []
+        n = V.shape[0]
         for _ in range(self.n_iter):
-            B = np.where(V @ R >= 0, 1.0, -1.0)
-            U, _, Wt = np.linalg.svd(V.T @ B)
+            VR = V @ R
+            B = (VR >= 0) * 2.0 - 1.0
+            (VtB,) = compute(V.T @ B)
+            U, _, Wt = np.linalg.svd(np.asarray(VtB))
             R = U @ Wt
-            losses.append(float(np.sum((B - V @ R) ** 2) / len(V)))
+            (loss,) = compute(((B - V @ R) ** 2).sum())
+            losses.append(float(loss) / n)
         self.rotation_ = R
         self.quantization_loss_ = losses
 
@@ -200,6 +224,22 @@ class LinearSpectralHashing(BaseBinaryEncoder):
         Z = X - self.offset_
         total = Z.sum(0)
         M = _degree_normalised_gram(Z, total)
+        self._set_eigen(M)
+
+    def _fit_dask(self, X, rng):
+        import dask
+
+        if self.shift == "min":
+            lo, hi = dask.compute(X.min(0), X.max(0))
+            self.offset_ = lo - 1e-3 * (hi - lo + 1.0)
+        else:
+            self.offset_ = np.zeros(X.shape[1])
+        Z = X - self.offset_
+        total = Z.sum(0).compute()  # pass 1
+        deg = Z @ total
+        bad, M = dask.compute((deg <= 0).sum(), Z.T @ (Z / deg[:, None]))  # pass 2
+        if bad:
+            _degree_normalised_gram(np.zeros((1, 1)), np.zeros(1))  # raises the clear error
         self._set_eigen(M)
 
     def _set_eigen(self, M):
