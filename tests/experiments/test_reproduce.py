@@ -81,3 +81,21 @@ def test_registry_refuses_unknown_sections_and_duplicates():
         experiment("nope", "x", title="t", reproduces="r")
     with pytest.raises(ValueError, match="twice"):
         experiment("gp", "sogp-sinc", title="t", reproduces="r")(lambda ctx: None)
+
+
+def test_hashing_figure_10_and_retrieval_scores_oracle(tmp_path):
+    import numpy as np
+
+    from npml.experiments.hashing import retrieval_scores
+    from npml.hashing import pack_bits
+
+    record = reproduce(["hashing/figure-10"], out=tmp_path, quick=True, show_progress=False)
+    assert record["sections"]["hashing"]["figure-10"]["metrics"]["purity"] > 0.9
+    # mAP by hand: database distances 0, 1, 1, 2 to the query; ties by index.
+    db = pack_bits(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=np.uint8))
+    q = pack_bits(np.array([[0, 0, 0]], dtype=np.uint8))
+    rel = np.array([[False, True, False, True]])
+    sc = retrieval_scores(db, q, 3, rel)
+    # ranking 0, 1, 2, 3: relevant at ranks 2 and 4 -> AP = (1/2 + 2/4) / 2
+    assert sc["mAP"] == pytest.approx(0.5)
+    assert sc["P@r2"] == pytest.approx(0.5)

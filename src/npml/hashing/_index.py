@@ -68,7 +68,8 @@ class HammingIndex:
         self.n_threads = n_threads
         self.n_bytes = (self.n_bits + 7) // 8
         self.n_words = (self.n_bits + 63) // 64
-        self._codes = np.zeros((0, self.n_words), dtype=np.uint64)
+        # word-major storage (n_words, n): contiguous words vectorise the popcount loop
+        self._codes = np.zeros((self.n_words, 0), dtype=np.uint64)
         self._ids = np.zeros(0, dtype=np.int64)
         self._next_id = 0
 
@@ -135,7 +136,7 @@ class HammingIndex:
                 raise ValueError("ids must be non-negative (-1 marks a missing neighbour).")
         if np.unique(new_ids).shape[0] != n or np.isin(new_ids, self._ids).any():
             raise ValueError("ids must be unique within the index.")
-        self._codes = np.concatenate([self._codes, words])
+        self._codes = np.ascontiguousarray(np.concatenate([self._codes, words.T], axis=1))
         self._ids = np.concatenate([self._ids, new_ids])
         if n:
             self._next_id = max(self._next_id, int(new_ids.max()) + 1)
@@ -145,13 +146,13 @@ class HammingIndex:
         keep = ~np.isin(self._ids, np.asarray(ids, dtype=np.int64))
         removed = int((~keep).sum())
         if removed:
-            self._codes = np.ascontiguousarray(self._codes[keep])
+            self._codes = np.ascontiguousarray(self._codes[:, keep])
             self._ids = np.ascontiguousarray(self._ids[keep])
         return removed
 
     def reset(self) -> None:
         """Remove every code."""
-        self._codes = self._codes[:0]
+        self._codes = self._codes[:, :0]
         self._ids = self._ids[:0]
 
     def reconstruct(self, ids) -> np.ndarray:
@@ -163,7 +164,7 @@ class HammingIndex:
             self._ids[order][np.minimum(pos, self.ntotal - 1)] != ids
         ):
             raise ValueError("some ids are not in the index.")
-        words = self._codes[order[pos]]
+        words = self._codes[:, order[pos]].T
         return np.ascontiguousarray(words).view(np.uint8)[:, : self.n_bytes].copy()
 
     @property
@@ -220,7 +221,7 @@ class HammingIndex:
         """
         body = (
             _HEADER.pack(_MAGIC, _VERSION, self.n_bits, self.ntotal)
-            + self._codes.astype("<u8").tobytes()
+            + np.ascontiguousarray(self._codes.T).astype("<u8").tobytes()
             + self._ids.astype("<i8").tobytes()
         )
         Path(path).write_bytes(body + hashlib.sha256(body).digest())
@@ -248,10 +249,10 @@ class HammingIndex:
             raise ValueError(f"{path} is corrupt: checksum mismatch.")
         index = cls(int(n_bits), n_threads=n_threads)
         off = _HEADER.size
-        index._codes = (
+        index._codes = np.ascontiguousarray(
             np.frombuffer(raw, dtype="<u8", count=n * n_words, offset=off)
             .reshape(n, n_words)
-            .astype(np.uint64)
+            .T.astype(np.uint64)
         )
         off += n * n_words * 8
         index._ids = np.frombuffer(raw, dtype="<i8", count=n, offset=off).astype(np.int64)
@@ -264,7 +265,7 @@ class HammingIndex:
         import faiss
 
         index = faiss.IndexBinaryIDMap(faiss.IndexBinaryFlat(self.n_bytes * 8))
-        codes = np.ascontiguousarray(self._codes).view(np.uint8)[:, : self.n_bytes]
+        codes = np.ascontiguousarray(self._codes.T).view(np.uint8)[:, : self.n_bytes]
         index.add_with_ids(np.ascontiguousarray(codes), self._ids)
         return index
 

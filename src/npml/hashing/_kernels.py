@@ -1,6 +1,6 @@
 """Compiled Hamming-distance kernels: fused XOR + popcount + top-k, and range search.
 
-Codes are stored as little-endian uint64 words, shape (n, n_words).  Top-k keeps, per query
+Codes are stored word-major as little-endian uint64, shape (n_words, n).  Top-k keeps, per query
 and per database part, a sorted array of the k best ``(distance, id)`` pairs; a code enters
 only if it beats the current k-th pair lexicographically, so ties are broken by the smaller
 id in a single pass and no distance buffer is ever written.  Queries are processed in tiles
@@ -44,12 +44,58 @@ if HAVE_NUMBA:
     def _distance(db, i, q, j, n_words):
         d = 0
         for w in range(n_words):
-            d += _popcount(db[i, w] ^ q[j, w])
+            d += _popcount(db[w, i] ^ q[j, w])
         return d
+
+    @njit(inline="always")
+    def _block_distances(db, q, j, b0, nb, dist):
+        """dist[:nb] = distances of codes b0..b0+nb to query j, four words per fused pass."""
+        n_words = db.shape[0]
+        for i in range(nb):
+            dist[i] = 0
+        w = 0
+        while w < n_words:
+            r = n_words - w
+            if r >= 4:
+                a, b, c, e = db[w], db[w + 1], db[w + 2], db[w + 3]
+                qa, qb, qc, qe = q[j, w], q[j, w + 1], q[j, w + 2], q[j, w + 3]
+                for i in range(nb):
+                    dist[i] += (
+                        _popcount(a[b0 + i] ^ qa)
+                        + _popcount(b[b0 + i] ^ qb)
+                        + _popcount(c[b0 + i] ^ qc)
+                        + _popcount(e[b0 + i] ^ qe)
+                    )
+                w += 4
+            elif r == 3:
+                a, b, c = db[w], db[w + 1], db[w + 2]
+                qa, qb, qc = q[j, w], q[j, w + 1], q[j, w + 2]
+                for i in range(nb):
+                    dist[i] += (
+                        _popcount(a[b0 + i] ^ qa)
+                        + _popcount(b[b0 + i] ^ qb)
+                        + _popcount(c[b0 + i] ^ qc)
+                    )
+                w += 3
+            elif r == 2:
+                a, b = db[w], db[w + 1]
+                qa, qb = q[j, w], q[j, w + 1]
+                for i in range(nb):
+                    dist[i] += _popcount(a[b0 + i] ^ qa) + _popcount(b[b0 + i] ^ qb)
+                w += 2
+            else:
+                a = db[w]
+                qa = q[j, w]
+                for i in range(nb):
+                    dist[i] += _popcount(a[b0 + i] ^ qa)
+                w += 1
 
     @njit(parallel=True, cache=True)
     def _topk_parts(db, ids, q, k, n_parts, out_d, out_i):
-        n, n_words = db.shape
+        # db is word-major, shape (n_words, n): for each block of codes and each query the
+        # distances are first accumulated word by word into a small buffer (contiguous,
+        # vectorised popcount), then scanned against the current k-th best pair.
+        n_words, n = db.shape
         m = q.shape[0]
         n_tiles = (m + _TILE - 1) // _TILE
         chunk = (n + n_parts - 1) // n_parts
@@ -60,20 +106,24 @@ if HAVE_NUMBA:
             q1 = min(m, q0 + _TILE)
             lo = p * chunk
             hi = min(n, lo + chunk)
+            dist = np.empty(_BLOCK, dtype=np.int64)
             for j in range(q0, q1):
                 for s in range(k):
                     out_d[j, p, s] = MISSING_DISTANCE
                     out_i[j, p, s] = _NO_ID
-            for b0 in range(lo, hi, _BLOCK):
-                b1 = min(hi, b0 + _BLOCK)
+            # keep one block of every word (8 * n_words * block bytes) within ~32 KiB of L1
+            block = max(256, min(_BLOCK, 4096 // n_words))
+            for b0 in range(lo, hi, block):
+                nb = min(hi, b0 + block) - b0
                 for j in range(q0, q1):
+                    _block_distances(db, q, j, b0, nb, dist)
                     wd = out_d[j, p, k - 1]
                     wi = out_i[j, p, k - 1]
-                    for i in range(b0, b1):
-                        d = _distance(db, i, q, j, n_words)
+                    for i in range(nb):
+                        d = dist[i]
                         if d > wd:
                             continue
-                        idx = ids[i]
+                        idx = ids[b0 + i]
                         if d == wd and idx >= wi:
                             continue
                         # insertion into the sorted top-k array
@@ -116,7 +166,7 @@ if HAVE_NUMBA:
 
     @njit(parallel=True, cache=True)
     def _range_count(db, q, radius, counts):
-        n, n_words = db.shape
+        n_words, n = db.shape
         for j in prange(q.shape[0]):
             c = 0
             for i in range(n):
@@ -126,7 +176,7 @@ if HAVE_NUMBA:
 
     @njit(parallel=True, cache=True)
     def _range_fill(db, ids, q, radius, lims, D, I):
-        n, n_words = db.shape
+        n_words, n = db.shape
         for j in prange(q.shape[0]):
             c = lims[j]
             for i in range(n):
@@ -138,7 +188,8 @@ if HAVE_NUMBA:
 
 
 def _numpy_distances(db: np.ndarray, q: np.ndarray) -> np.ndarray:
-    return np.bitwise_count(db[None, :, :] ^ q[:, None, :]).sum(axis=2, dtype=np.int64)
+    """(m, n) distances; ``db`` is word-major (n_words, n)."""
+    return np.bitwise_count(db.T[None, :, :] ^ q[:, None, :]).sum(axis=2, dtype=np.int64)
 
 
 def topk_search(db, ids, q, k: int, n_threads: int):
@@ -146,7 +197,8 @@ def topk_search(db, ids, q, k: int, n_threads: int):
 
     Parameters
     ----------
-    db : ndarray of shape (n, n_words), uint64
+    db : ndarray of shape (n_words, n), uint64
+        Word-major codes: ``db[w, i]`` is word w of code i.
     ids : ndarray of shape (n,), int64
     q : ndarray of shape (m, n_words), uint64
     k : int
@@ -165,7 +217,7 @@ def topk_search(db, ids, q, k: int, n_threads: int):
         import numba
 
         numba.set_num_threads(max(1, min(n_threads, numba.config.NUMBA_NUM_THREADS)))
-        n_parts = max(1, min(n_threads, db.shape[0] // 4096 + 1))
+        n_parts = max(1, min(n_threads, db.shape[1] // 4096 + 1))
         part_d = np.empty((m, n_parts, k), dtype=np.int32)
         part_i = np.empty((m, n_parts, k), dtype=np.int64)
         _topk_parts(db, ids, q, k, n_parts, part_d, part_i)
