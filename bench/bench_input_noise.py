@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
+import sys
 import warnings
 from pathlib import Path
 
@@ -30,15 +30,8 @@ from npml.experiments.input_noise import TABLE1, _nn, _scaled_gp, _table1_data
 from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
 
 OUT = Path(__file__).parent / "results"
-
-
-def _median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, float(np.median(times))
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import median_time  # noqa: E402
 
 
 def bench(name, repeats):
@@ -50,37 +43,37 @@ def bench(name, repeats):
     Xn = Xtr + sigma * np.random.default_rng(0).standard_normal(Xtr.shape)
     d = X.shape[1]
     rows = {}
-    gp, t = _median_time(lambda: _scaled_gp(d).fit(Xn, ytr), repeats)
-    _, tp = _median_time(lambda: gp.predict(Xte), repeats)
+    gp, t = median_time(lambda: _scaled_gp(d).fit(Xn, ytr), repeats)
+    _, tp = median_time(lambda: gp.predict(Xte), repeats)
     rows["GP"] = (t, tp)
-    gph, t = _median_time(
+    gph, t = median_time(
         lambda: HessianCorrectedRegressor(_scaled_gp(d), input_noise=sigma).fit(Xn, ytr), repeats
     )
-    _, tp = _median_time(lambda: gph.predict(Xte), repeats)
+    _, tp = median_time(lambda: gph.predict(Xte), repeats)
     rows["GP+H"] = (t, tp)
-    nn, t = _median_time(lambda: _nn(0).fit(Xn, ytr), repeats)
-    _, tp = _median_time(lambda: nn.predict(Xte), repeats)
+    nn, t = median_time(lambda: _nn(0).fit(Xn, ytr), repeats)
+    _, tp = median_time(lambda: nn.predict(Xte), repeats)
     rows["NN"] = (t, tp)
-    nnh, t = _median_time(
+    nnh, t = median_time(
         lambda: HessianCorrectedRegressor(_nn(0), input_noise=sigma).fit(Xn, ytr), repeats
     )
-    _, tp = _median_time(lambda: nnh.predict(Xte), repeats)
+    _, tp = median_time(lambda: nnh.predict(Xte), repeats)
     rows["NN+H"] = (t, tp)
-    sim, t = _median_time(
+    sim, t = median_time(
         lambda: SIMEXRegressor(
             _scaled_gp(d), input_noise=sigma, n_replicates=3, random_state=0
         ).fit(Xn, ytr),
         repeats,
     )
-    _, tp = _median_time(lambda: sim.predict(Xte), repeats)
+    _, tp = median_time(lambda: sim.predict(Xte), repeats)
     rows["SIMEX-GP"] = (t, tp)
-    nigp, t = _median_time(
+    nigp, t = median_time(
         lambda: make_pipeline(
             *_scaled_gp(d)[:1], NIGPRegressor(n_iter=1, max_optimizer_iter=50, random_state=0)
         ).fit(Xn, ytr),
         repeats,
     )
-    _, tp = _median_time(lambda: nigp.predict(Xte), repeats)
+    _, tp = median_time(lambda: nigp.predict(Xte), repeats)
     rows["NIGP"] = (t, tp)
     models = {"GP": gp, "GP+H": gph, "NN": nn, "NN+H": nnh, "SIMEX-GP": sim, "NIGP": nigp}
     base = {"GP+H": "GP", "NN+H": "NN", "SIMEX-GP": "GP", "NIGP": "GP"}

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -32,6 +33,8 @@ from npml.datasets import load_concrete, make_sinc
 from npml.gaussian_process import SparseOnlineGPRegressor
 
 OUT = Path(__file__).parent / "results"
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import median_time  # noqa: E402
 
 
 def _nlpd(y, mean, var):
@@ -45,18 +48,9 @@ def _score(model, X, y, noise, y_scale=1.0):
     return rmse, _nlpd(y, mean, var) + float(np.log(y_scale))
 
 
-def _timed(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, float(np.median(times))
-
-
 def bench_dataset(name, Xtr, ytr, Xte, yte, kernel, noise, ks, repeats, rng, y_scale=1.0):
     rows = []
-    exact, t_exact = _timed(
+    exact, t_exact = median_time(
         lambda: GaussianProcessRegressor(kernel, alpha=noise, optimizer=None).fit(Xtr, ytr),
         repeats,
     )
@@ -73,7 +67,7 @@ def bench_dataset(name, Xtr, ytr, Xte, yte, kernel, noise, ks, repeats, rng, y_s
     for k in ks:
         if k > len(Xtr):
             continue
-        sparse, t_sp = _timed(
+        sparse, t_sp = median_time(
             lambda k=k: SparseOnlineGPRegressor(kernel, alpha=noise, capacity=k).fit(Xtr, ytr),
             repeats,
         )

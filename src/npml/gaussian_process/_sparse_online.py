@@ -7,7 +7,7 @@ from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, Kernel, WhiteKernel
 from sklearn.gaussian_process.kernels import ConstantKernel as C
@@ -40,7 +40,7 @@ def _default_kernel() -> Kernel:
     return C(1.0, constant_value_bounds="fixed") * RBF(1.0, length_scale_bounds="fixed")
 
 
-class SparseOnlineGPRegressor(RegressorMixin, BaseEstimator):
+class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     """Sparse on-line Gaussian process regression (Csató & Opper, 2002).
 
     The posterior is kept on at most ``capacity`` basis vectors.  Each observation costs
@@ -169,12 +169,6 @@ class SparseOnlineGPRegressor(RegressorMixin, BaseEstimator):
         self.random_state = random_state
 
     # ------------------------------------------------------------------ tags & pickling
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
-
     def __getstate__(self):
         state = super().__getstate__()
         state.pop("_fast", None)  # compiled closures are rebuilt on demand

@@ -6,7 +6,13 @@ from numbers import Real
 from typing import ClassVar
 
 import numpy as np
-from sklearn.base import BaseEstimator, MetaEstimatorMixin, RegressorMixin, clone
+from sklearn.base import (
+    BaseEstimator,
+    MetaEstimatorMixin,
+    MultiOutputMixin,
+    RegressorMixin,
+    clone,
+)
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, WhiteKernel
 from sklearn.gaussian_process.kernels import ConstantKernel as C
@@ -28,7 +34,9 @@ def default_gp() -> GaussianProcessRegressor:
     )
 
 
-class HessianCorrectedRegressor(MetaEstimatorMixin, RegressorMixin, BaseEstimator):
+class HessianCorrectedRegressor(
+    MultiOutputMixin, MetaEstimatorMixin, RegressorMixin, BaseEstimator
+):
     """Second-order input-noise correction of a smooth regressor (report eq. 19).
 
     A smooth ``g`` fitted to inputs that carry noise ``eps ~ N(0, Sigma)`` estimates the
@@ -91,12 +99,6 @@ default=0.0
     def __init__(self, estimator=None, *, input_noise=0.0):
         self.estimator = estimator
         self.input_noise = input_noise
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
 
     def fit(self, X, y):
         """Fit the base model on the (noisy) inputs.

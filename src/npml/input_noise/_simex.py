@@ -16,7 +16,7 @@ from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin, clone
 from sklearn.compose import TransformedTargetRegressor
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.pipeline import Pipeline
@@ -104,7 +104,7 @@ def _get_nested(model, path: str):
     return model
 
 
-class SIMEXRegressor(RegressorMixin, BaseEstimator):
+class SIMEXRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     """Simulation-extrapolation regression for inputs with known noise (report §4.2).
 
     Parameters
@@ -186,12 +186,6 @@ default=0.0
         self.extrapolation = extrapolation
         self.refit_hyperparameters = refit_hyperparameters
         self.random_state = random_state
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
 
     def _check_lambdas(self) -> np.ndarray:
         lam = np.asarray(self.lambdas, dtype=float).ravel()
