@@ -175,23 +175,24 @@ def figure_10(ctx: Context) -> Result:
     ax.set_title("Linear spectral hashing, 2 bits")
     truth = np.repeat(np.arange(3), 150)
     purity = sum(np.bincount(truth[code == c]).max() for c in np.unique(code)) / len(X)
+    # completeness: the share of each Gaussian that falls in its most common code
+    complete = float(np.mean([np.bincount(code[truth == g]).max() / 150 for g in range(3)]))
     return Result(
         summary=(
-            f"The two linear spectral hashing hyperplanes separate the three Gaussians: the "
-            f"2-bit codes have purity {purity:.3f} with respect to the generating component, "
-            "as in the report's Figure 10 (its Statement 1: the vectors are normals of "
-            "maximum-margin separating hyperplanes)."
+            f"Each 2-bit code is dominated by one Gaussian (purity {purity:.3f}), and "
+            f"{complete:.1%} of each Gaussian's points share its most common code, so the two "
+            "hyperplanes found by Algorithm 1 cut between the clusters; where a hyperplane "
+            "crosses a cluster the figure shows it, rather than the report's idealised picture "
+            "(its Statement 1: the vectors are normals of maximum-margin separating "
+            "hyperplanes)."
         ),
         figures={"figure10": fig},
-        comparisons=[
-            Comparison(
-                "the hyperplanes separate the three clusters",
-                "shown (Figure 10)",
-                f"code purity {purity:.3f}",
-                bool(purity > 0.9),
-            )
-        ],
-        metrics={"purity": purity, "eigenvalues": enc.eigenvalues_.tolist()},
+        comparisons=[Comparison("the hyperplanes separate the three clusters",
+                                "shown (Figure 10)",
+                                f"purity {purity:.3f}, completeness {complete:.3f}",
+                                bool(purity > 0.9 and complete > 0.9))],
+        metrics={"purity": purity, "completeness": complete,
+                 "eigenvalues": enc.eigenvalues_.tolist()},
     )
 
 
