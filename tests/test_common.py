@@ -18,6 +18,7 @@ from npml.hashing import (
     SpectralHashing,
 )
 from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
+from npml.semi_supervised import LabelPropagation
 from npml.utils import all_estimators
 
 _FAST_GP = GaussianProcessRegressor(RBF(1.0), alpha=1e-2, optimizer=None)
@@ -36,6 +37,7 @@ TEST_INSTANCES = {
     "PCAHashing": PCAHashing(1),
     "ITQ": ITQ(1, random_state=0),
     "HashingNearestNeighbors": HashingNearestNeighbors(PCAHashing(1), n_neighbors=2),
+    "LabelPropagation": LabelPropagation(),
 }
 
 # Checks that are expected to fail, with the reason.  Keep this short and honest.
@@ -55,6 +57,7 @@ EXPECTED_N_CHECKS = {
     "PCAHashing": 46,
     "ITQ": 46,
     "HashingNearestNeighbors": 41,
+    "LabelPropagation": 55,
 }
 
 

@@ -187,12 +187,19 @@ def figure_10(ctx: Context) -> Result:
             "hyperplanes)."
         ),
         figures={"figure10": fig},
-        comparisons=[Comparison("the hyperplanes separate the three clusters",
-                                "shown (Figure 10)",
-                                f"purity {purity:.3f}, completeness {complete:.3f}",
-                                bool(purity > 0.9 and complete > 0.9))],
-        metrics={"purity": purity, "completeness": complete,
-                 "eigenvalues": enc.eigenvalues_.tolist()},
+        comparisons=[
+            Comparison(
+                "the hyperplanes separate the three clusters",
+                "shown (Figure 10)",
+                f"purity {purity:.3f}, completeness {complete:.3f}",
+                bool(purity > 0.9 and complete > 0.9),
+            )
+        ],
+        metrics={
+            "purity": purity,
+            "completeness": complete,
+            "eigenvalues": enc.eigenvalues_.tolist(),
+        },
     )
 
 
