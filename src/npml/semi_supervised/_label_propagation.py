@@ -210,7 +210,9 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         T_UU = T[U][:, U]
         B = np.asarray(T[U][:, L] @ Y_L)
         F = np.zeros((int(U.sum()), Y_L.shape[1]))
-        for it in range(1, self.max_iter + 1):
+        it = 0
+        while it < self.max_iter:
+            it += 1
             new = T_UU @ F + B
             if self.normalize:
                 s = new.sum(1, keepdims=True)
