@@ -18,7 +18,7 @@ from npml.hashing import (
     SpectralHashing,
 )
 from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
-from npml.semi_supervised import LabelPropagation
+from npml.semi_supervised import LabelPropagation, LaplacianRLS, LinearS3VM
 from npml.utils import all_estimators
 
 _FAST_GP = GaussianProcessRegressor(RBF(1.0), alpha=1e-2, optimizer=None)
@@ -38,10 +38,19 @@ TEST_INSTANCES = {
     "ITQ": ITQ(1, random_state=0),
     "HashingNearestNeighbors": HashingNearestNeighbors(PCAHashing(1), n_neighbors=2),
     "LabelPropagation": LabelPropagation(),
+    "LaplacianRLS": LaplacianRLS(),
+    "LinearS3VM": LinearS3VM(n_anneal=2),
 }
 
 # Checks that are expected to fail, with the reason.  Keep this short and honest.
-EXPECTED_FAILURES: dict[str, dict[str, str]] = {}
+_MINUS_ONE = (
+    "-1 marks an unlabelled point (scikit-learn's semi-supervised convention), so the check's "
+    "binary labels {-1, 1} leave a single labelled class, which these estimators refuse."
+)
+EXPECTED_FAILURES: dict[str, dict[str, str]] = {
+    "LaplacianRLS": {"check_classifiers_classes": _MINUS_ONE},
+    "LinearS3VM": {"check_classifiers_classes": _MINUS_ONE},
+}
 
 # How many checks scikit-learn generates for each instance (pinned so that a change of
 # tags or of scikit-learn's suite is noticed, not silently absorbed).
@@ -58,6 +67,8 @@ EXPECTED_N_CHECKS = {
     "ITQ": 46,
     "HashingNearestNeighbors": 41,
     "LabelPropagation": 55,
+    "LaplacianRLS": 55,
+    "LinearS3VM": 55,
 }
 
 

@@ -1,7 +1,18 @@
-"""Semi-supervised learning (report §6).  So far: sparse affinity graphs and both label
-propagation variants of §6.2; LapRLS, the linear S3VM and augmented hashing are planned."""
+"""Semi-supervised learning (report §6): sparse affinity graphs, both label-propagation
+variants of §6.2, Laplacian RLS and the linear S3VM; augmented hashing is planned."""
 
 from ._graphs import affinity_matrix, epsilon_graph, knn_graph, rbf_graph
 from ._label_propagation import LabelPropagation
+from ._laprls import LaplacianRLS, graph_laplacian
+from ._s3vm import LinearS3VM
 
-__all__ = ["LabelPropagation", "affinity_matrix", "epsilon_graph", "knn_graph", "rbf_graph"]
+__all__ = [
+    "LabelPropagation",
+    "LaplacianRLS",
+    "LinearS3VM",
+    "affinity_matrix",
+    "epsilon_graph",
+    "graph_laplacian",
+    "knn_graph",
+    "rbf_graph",
+]
