@@ -18,7 +18,12 @@ from npml.hashing import (
     SpectralHashing,
 )
 from npml.input_noise import HessianCorrectedRegressor, NIGPRegressor, SIMEXRegressor
-from npml.semi_supervised import LabelPropagation, LaplacianRLS, LinearS3VM
+from npml.semi_supervised import (
+    AugmentedHashing,
+    LabelPropagation,
+    LaplacianRLS,
+    LinearS3VM,
+)
 from npml.utils import all_estimators
 
 _FAST_GP = GaussianProcessRegressor(RBF(1.0), alpha=1e-2, optimizer=None)
@@ -40,6 +45,7 @@ TEST_INSTANCES = {
     "LabelPropagation": LabelPropagation(),
     "LaplacianRLS": LaplacianRLS(),
     "LinearS3VM": LinearS3VM(n_anneal=2),
+    "AugmentedHashing": AugmentedHashing(PCAHashing(1), random_state=0),
 }
 
 # Checks that are expected to fail, with the reason.  Keep this short and honest.
@@ -69,6 +75,7 @@ EXPECTED_N_CHECKS = {
     "LabelPropagation": 55,
     "LaplacianRLS": 55,
     "LinearS3VM": 55,
+    "AugmentedHashing": 47,
 }
 
 
