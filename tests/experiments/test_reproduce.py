@@ -99,3 +99,12 @@ def test_hashing_figure_10_and_retrieval_scores_oracle(tmp_path):
     # ranking 0, 1, 2, 3: relevant at ranks 2 and 4 -> AP = (1/2 + 2/4) / 2
     assert sc["mAP"] == pytest.approx(0.5)
     assert sc["P@r2"] == pytest.approx(0.5)
+
+
+def test_semi_supervised_figure_11(tmp_path):
+    record = reproduce(["semi-supervised/figure-11"], out=tmp_path, quick=True, show_progress=False)
+    mats = record["sections"]["semi-supervised"]["figure-11"]["metrics"]
+    assert len(mats["report: two-versus-rest"][0]) == 6
+    for name, M in mats.items():
+        if name.startswith("spectral"):
+            assert len(M) == 4 and 1 <= len(M[0]) <= 3

@@ -1,21 +1,25 @@
 """Data sets used by the report reproductions: offline only (installed packages or generated)."""
 
 from ._loaders import (
+    SSL_BOOK_SETS,
     load_auto_mpg,
     load_boston,
     load_concrete,
     load_cpu_performance,
     load_rdataset,
+    load_sslbook,
     make_sinc,
     make_wam_kinematics,
 )
 
 __all__ = [
+    "SSL_BOOK_SETS",
     "load_auto_mpg",
     "load_boston",
     "load_concrete",
     "load_cpu_performance",
     "load_rdataset",
+    "load_sslbook",
     "make_sinc",
     "make_wam_kinematics",
 ]

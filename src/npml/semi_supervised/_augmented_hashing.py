@@ -97,6 +97,7 @@ class AugmentedHashing(TransformerMixin, BaseEstimator):
     base_encoder_ : fitted encoder
     code_matrix_ : ndarray of shape (n_classes, n_ecoc_bits)
     classifiers_ : list of fitted classifiers, one per column
+        (empty for ``classifier="laprls"``, whose columns share one solve in ``laprls_``)
     classes_ : ndarray of shape (n_classes,)
     n_bits_ : int
         Base bits + ECOC bits.
@@ -163,20 +164,27 @@ class AugmentedHashing(TransformerMixin, BaseEstimator):
         self.code_matrix_ = M
         row = {c: i for i, c in enumerate(self.classes_)}
         self.classifiers_ = []
+        targets = []
         for col in M.T:
             target = np.full(y.shape, -1)
             target[lab] = [int(col[row[c]] > 0) for c in y[lab]]
-            if np.unique(target[lab]).size < 2:  # a constant column (random code book)
-                self.classifiers_.append(None)
-                continue
-            clf = (
-                LaplacianRLS()
-                if self.classifier == "laprls"
-                else LinearS3VM()
-                if self.classifier == "s3vm"
-                else clone(self.classifier)
-            )
-            self.classifiers_.append(clf.fit(X, target))
+            targets.append(target)
+        if self.classifier == "laprls":
+            # One shared LapRLS system for every column (it depends on X and the labelled
+            # set only): a single O(n^3) solve instead of one per bit.
+            T = np.column_stack(targets).astype(float) * 2 - 1 if targets else None
+            if T is not None:
+                T[~lab] = 0.0
+                shared = LaplacianRLS()
+                shared._solve(X, T, lab)
+                self.laprls_ = shared
+        else:
+            for target in targets:
+                if np.unique(target[lab]).size < 2:  # a constant column (random code book)
+                    self.classifiers_.append(None)
+                    continue
+                clf = LinearS3VM() if self.classifier == "s3vm" else clone(self.classifier)
+                self.classifiers_.append(clf.fit(X, target))
         self.n_bits_ = int(getattr(self.base_encoder_, "n_bits", 0)) + M.shape[1]
         return self
 
@@ -185,6 +193,9 @@ class AugmentedHashing(TransformerMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         base = self.base_encoder_.transform(X)
+        if hasattr(self, "laprls_"):
+            F = self.laprls_.kernel_(X, self.laprls_.X_fit_) @ self.laprls_.dual_coef_
+            return np.hstack([base, (F > 0).astype(np.uint8)]).astype(np.uint8)
         extra = (
             np.column_stack(
                 [

@@ -118,6 +118,12 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
                 f"LaplacianRLS needs labelled points of at least 2 classes; got 1 class "
                 f"({self.classes_.tolist()})."
             )
+        self._solve(X, self._targets(y, lab), lab)
+        return self
+
+    def _solve(self, X, Y, lab):
+        """alpha for the target matrix Y (n, n_columns); the system depends on X and lab only,
+        so several binary problems on the same points share one solve."""
         if self.kernel is None:
             from scipy.spatial.distance import pdist
 
@@ -129,7 +135,6 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
             self.kernel_ = self.kernel
         n, n_lab = X.shape[0], int(lab.sum())
         K = self.kernel_(X)
-        Y = self._targets(y, lab)
         M = K * lab[:, None] + self.gamma_ambient * n_lab * np.eye(n)
         if self.gamma_intrinsic > 0 and n > n_lab:
             L = graph_laplacian(
@@ -140,7 +145,6 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
             M += (self.gamma_intrinsic * n_lab / n**2) * (L @ K)
         self.dual_coef_ = solve(M, Y)
         self.X_fit_ = X
-        return self
 
     def _targets(self, y, lab):
         if self.classes_.size == 2:
