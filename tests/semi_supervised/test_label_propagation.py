@@ -116,3 +116,17 @@ def test_bad_input():
         LabelPropagation().fit(X, np.full(5, -1))
     with pytest.raises(ValueError, match="variant"):
         LabelPropagation(variant="other").fit(X, np.array([0, 1, -1, -1, -1]))
+
+
+@pytest.mark.parametrize("variant", ["zhu", "zhu-ghahramani"])
+def test_iterative_solver_path_matches_the_direct_one(rng, monkeypatch, variant):
+    import npml.semi_supervised._label_propagation as mod
+
+    X, y = make_moons(400, noise=0.1, random_state=2)
+    y_part = np.full(400, -1)
+    y_part[::20] = y[::20]
+    direct = LabelPropagation(n_neighbors=8, variant=variant).fit(X, y_part)
+    monkeypatch.setattr(mod, "_DIRECT_MAX", 10)
+    krylov = LabelPropagation(n_neighbors=8, variant=variant).fit(X, y_part)
+    np.testing.assert_allclose(krylov.label_distributions_, direct.label_distributions_,
+                               atol=1e-7)

@@ -32,7 +32,7 @@ from typing import ClassVar
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import splu
+from scipy.sparse.linalg import bicgstab, cg, splu
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets
@@ -41,6 +41,9 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from ._graphs import affinity_matrix, rbf_graph
 
 __all__ = ["LabelPropagation"]
+
+#: Unlabelled points up to which the closed form uses a sparse LU factorisation.
+_DIRECT_MAX = 20_000
 
 
 class LabelPropagation(ClassifierMixin, BaseEstimator):
@@ -201,9 +204,21 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
             diag = np.asarray(T[U].sum(1)).ravel()  # s = P^T_U 1
         else:
             diag = np.ones(int(U.sum()))
-        M = (sp.diags(diag) - T_UU).tocsc()
-        rhs = T_UL @ Y_L
-        return splu(M).solve(np.asarray(rhs))
+        M = (sp.diags(diag) - T_UU).tocsr()
+        rhs = np.asarray(T_UL @ Y_L)
+        if M.shape[0] <= _DIRECT_MAX:
+            return splu(M.tocsc()).solve(rhs)
+        # Large graphs: a direct factorisation fills in badly; M is a (weighted) Laplacian
+        # block, well suited to preconditioned conjugate gradients (Jacobi), one per class.
+        # (For T = P^T, M is not symmetric: BiCGSTAB.)
+        pre = sp.diags(1.0 / M.diagonal())
+        solver = cg if self.variant == "zhu" else bicgstab
+        out = np.empty_like(rhs)
+        for c in range(rhs.shape[1]):
+            out[:, c], info = solver(M, rhs[:, c], rtol=1e-10, maxiter=10_000, M=pre)
+            if info != 0:
+                raise RuntimeError(f"the iterative solver did not converge (info={info}).")
+        return out
 
     def _iterate(self, W, L, U, Y_L):
         T = self._transition(W)

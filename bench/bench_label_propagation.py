@@ -1,0 +1,104 @@
+"""Benchmark: label propagation at 1.8k, 100k and 1M points, npml against scikit-learn.
+
+Synthetic 10-D mixture of 10 Gaussian classes, 1% of the points labelled, 10-NN graphs.
+Each configuration runs in its own subprocess so that its peak memory (max RSS) is its own.
+npml: symmetric sparse 10-NN graph + closed form (sparse LU up to 20k unlabelled points,
+Jacobi-preconditioned CG above); graph construction and propagation are timed separately.
+scikit-learn: ``LabelPropagation(kernel="knn", n_neighbors=10)`` end to end (its graph is
+built inside ``fit``).  Targets: >= 10x faster than scikit-learn at 100k end to end; 1M end
+to end in under 5 minutes.
+
+Run:  python bench/bench_label_propagation.py [--sizes 1797 100000 1000000] [--sklearn-max N]
+Writes bench/results/label_propagation.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(__file__).parent / "results"
+
+
+def make_data(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(scale=3.0, size=(10, 10))
+    y = rng.integers(0, 10, size=n)
+    X = centres[y] + rng.normal(size=(n, 10))
+    y_part = np.full(n, -1)
+    lab = rng.random(n) < 0.01
+    lab[:10] = True
+    y_part[lab] = y[lab]
+    return X, y, y_part
+
+
+def run_one(lib: str, n: int) -> dict:
+    X, y, y_part = make_data(n)
+    unl = y_part == -1
+    if lib == "npml":
+        from npml.semi_supervised import LabelPropagation, knn_graph
+
+        t0 = time.perf_counter()
+        W = knn_graph(X, 10)
+        t_graph = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        lp = LabelPropagation(lambda A, B: W, n_neighbors=10).fit(X, y_part)
+        t_prop = time.perf_counter() - t0
+        pred = lp.transduction_
+        out = {"graph_s": t_graph, "propagate_s": t_prop, "total_s": t_graph + t_prop}
+    else:
+        from sklearn.semi_supervised import LabelPropagation
+
+        t0 = time.perf_counter()
+        lp = LabelPropagation(kernel="knn", n_neighbors=10, max_iter=1000).fit(X, y_part)
+        out = {"total_s": time.perf_counter() - t0, "n_iter": int(lp.n_iter_)}
+        pred = lp.transduction_
+    out["accuracy_unlabelled"] = float(np.mean(pred[unl] == y[unl]))
+    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out.update(lib=lib, n=n)
+    return out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1797, 100_000, 1_000_000])
+    parser.add_argument("--sklearn-max", type=int, default=100_000,
+                        help="largest n at which scikit-learn is run")
+    parser.add_argument("--one", nargs=2, metavar=("LIB", "N"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(run_one(args.one[0], int(args.one[1]))))
+        return
+    rows = []
+    for n in args.sizes:
+        for lib in ("npml", "sklearn"):
+            if lib == "sklearn" and n > args.sklearn_max:
+                continue
+            res = subprocess.run([sys.executable, __file__, "--one", lib, str(n)],
+                                 capture_output=True, text=True, timeout=3000)
+            if res.returncode != 0:
+                row = {"lib": lib, "n": n, "error": res.stderr.strip().splitlines()[-1]}
+            else:
+                row = json.loads(res.stdout.strip().splitlines()[-1])
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    for n in args.sizes:
+        a = next((r for r in rows if r["lib"] == "npml" and r["n"] == n), None)
+        b = next((r for r in rows if r["lib"] == "sklearn" and r["n"] == n), None)
+        if a and b and "total_s" in a and "total_s" in b:
+            print(f"n = {n}: npml {a['total_s']:.2f} s, sklearn {b['total_s']:.2f} s, "
+                  f"speed-up {b['total_s'] / a['total_s']:.1f}x")
+    OUT.mkdir(exist_ok=True)
+    (OUT / "label_propagation.json").write_text(json.dumps(
+        {"benchmark": "label_propagation", "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
