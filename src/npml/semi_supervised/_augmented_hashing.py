@@ -10,12 +10,12 @@ from sklearn.base import BaseEstimator, TransformerMixin, clone
 from sklearn.svm import SVC
 from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
-from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..hashing import LinearSpectralHashing, pack_bits
 from ._laprls import LaplacianRLS
 from ._s3vm import LinearS3VM
+from ._validation import check_partial_labels
 
 __all__ = ["AugmentedHashing", "class_similarity", "spectral_code_matrix"]
 
@@ -139,14 +139,7 @@ class AugmentedHashing(TransformerMixin, BaseEstimator):
         """Fit the base codes on X and one classifier per ECOC column (y = -1: unlabelled)."""
         self._validate_params()
         X, y = validate_data(self, X, y)
-        check_classification_targets(y)
-        lab = y != -1
-        self.classes_ = np.unique(y[lab])
-        if self.classes_.size < 2:
-            raise ValueError(
-                "AugmentedHashing needs labelled points of at least 2 classes; got "
-                f"{self.classes_.size} class."
-            )
+        lab, self.classes_ = check_partial_labels(y, "AugmentedHashing")
         base = (
             LinearSpectralHashing(min(32, X.shape[1] - 1), shift="min")
             if self.base_encoder is None

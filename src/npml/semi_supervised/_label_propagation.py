@@ -35,10 +35,10 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import bicgstab, cg, splu
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ._graphs import affinity_matrix, rbf_graph
+from ._validation import check_partial_labels
 
 __all__ = ["LabelPropagation"]
 
@@ -152,14 +152,7 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y)
-        check_classification_targets(y)
-        labelled = y != -1
-        if not labelled.any():
-            raise ValueError(
-                "y has no labelled sample (every entry is -1); label at least "
-                "one point of each class."
-            )
-        self.classes_ = np.unique(y[labelled])
+        labelled, self.classes_ = check_partial_labels(y, "LabelPropagation", min_classes=1)
         W = affinity_matrix(X, self.kernel, n_neighbors=self.n_neighbors, gamma=self.gamma)
         Y_L = (y[labelled][:, None] == self.classes_[None, :]).astype(float)
         F = np.zeros((X.shape[0], self.classes_.size))

@@ -11,10 +11,10 @@ from scipy.linalg import solve
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils._param_validation import Interval, StrOptions
-from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ._graphs import knn_graph
+from ._validation import check_partial_labels
 
 __all__ = ["LaplacianRLS", "graph_laplacian"]
 
@@ -108,16 +108,7 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y)
-        check_classification_targets(y)
-        lab = y != -1
-        if not lab.any():
-            raise ValueError("y has no labelled sample (every entry is -1).")
-        self.classes_ = np.unique(y[lab])
-        if self.classes_.size < 2:
-            raise ValueError(
-                f"LaplacianRLS needs labelled points of at least 2 classes; got 1 class "
-                f"({self.classes_.tolist()})."
-            )
+        lab, self.classes_ = check_partial_labels(y, "LaplacianRLS")
         self._solve(X, self._targets(y, lab), lab)
         return self
 

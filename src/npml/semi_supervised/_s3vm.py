@@ -14,8 +14,9 @@ import numpy as np
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils._param_validation import Interval
-from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+from ._validation import check_partial_labels
 
 __all__ = ["LinearS3VM", "l2svm_objective"]
 
@@ -126,16 +127,7 @@ class LinearS3VM(ClassifierMixin, BaseEstimator):
         """Fit on labelled (y != -1) and unlabelled (y == -1) rows of X (dense or sparse)."""
         self._validate_params()
         X, y = validate_data(self, X, y, accept_sparse="csr")
-        check_classification_targets(y)
-        lab = y != -1
-        if not lab.any():
-            raise ValueError("y has no labelled sample (every entry is -1).")
-        self.classes_ = np.unique(y[lab])
-        if self.classes_.size < 2:
-            raise ValueError(
-                f"LinearS3VM needs labelled points of at least 2 classes; got 1 class "
-                f"({self.classes_.tolist()})."
-            )
+        lab, self.classes_ = check_partial_labels(y, "LinearS3VM")
         columns = [self.classes_[1]] if self.classes_.size == 2 else list(self.classes_)
         coefs, intercepts, outputs = [], [], []
         self.n_switches_ = 0
