@@ -34,6 +34,7 @@ th{background:#eef} td:first-child,th:first-child{text-align:left}
 .agree{color:#1a7f37;font-weight:600} .differ{color:#b3261e;font-weight:600}
 .na{color:#777} img{max-width:100%;border:1px solid #eee;margin:.4em 0}
 .note{color:#444;font-size:.92em}
+table.cmp td,table.cmp th{text-align:left}
 """
 
 
@@ -92,7 +93,8 @@ def _experiment_html(block: dict[str, Any], result: Result, fig_files: dict[str,
                 f"<td style='text-align:left'>{html.escape(c.note)}</td></tr>"
             )
         parts.append(
-            "<p><b>The report beside ours</b></p><table><tr><th>quantity</th><th>report</th>"
+            "<p><b>The report beside ours</b></p><table class='cmp'><tr><th>quantity</th>"
+            "<th>report</th>"
             "<th>ours</th><th></th><th>why they differ / remarks</th></tr>"
             + "".join(rows)
             + "</table>"
