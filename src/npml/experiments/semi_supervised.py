@@ -88,8 +88,8 @@ def label_propagation_note(ctx: Context) -> Result:
         "two moons": make_moons(1000, noise=0.1, random_state=ctx.seed),
         "load_digits": load_digits(return_X_y=True),
     }
-    label_counts = [10, 30, 100] if ctx.quick else [10, 20, 50, 100, 200]
-    reps = 2 if ctx.quick else 5
+    label_counts = [10, 30, 100] if ctx.quick else [10, 30, 100, 300]
+    reps = 2 if ctx.quick else 3
     for name, (X, y) in toy.items():
         for n_lab in ctx.progress(label_counts, f"label propagation, {name}"):
             accs = [run(X, y, _partial_random(y, n_lab, ctx.rng(100 + r))) for r in range(reps)]
