@@ -77,6 +77,13 @@ def label_propagation_note(ctx: Context) -> Result:
     rows, curves = [], {}
     variants = [("zhu", False), ("zhu-ghahramani", False), ("zhu", True), ("zhu-ghahramani", True)]
 
+    def summary_rows(name, n_lab, accs):
+        """One table row per (variant, CMN) with the mean accuracy over ``accs``."""
+        return [
+            [name, n_lab, key[0], "yes" if key[1] else "no", float(np.mean([a[key] for a in accs]))]
+            for key in accs[0]
+        ]
+
     def run(X, y, y_part):
         out = {}
         for v, cmn in variants:
@@ -95,15 +102,7 @@ def label_propagation_note(ctx: Context) -> Result:
             accs = [run(X, y, _partial_random(y, n_lab, ctx.rng(100 + r))) for r in range(reps)]
             for key in accs[0]:
                 curves.setdefault((name, key), []).append(float(np.mean([a[key] for a in accs])))
-                rows.append(
-                    [
-                        name,
-                        n_lab,
-                        key[0],
-                        "yes" if key[1] else "no",
-                        float(np.mean([a[key] for a in accs])),
-                    ]
-                )
+            rows += summary_rows(name, n_lab, accs)
     sets = ["Digit1", "USPS", "g241c"] if ctx.quick else list(SSL_BOOK_SETS)
     splits = 2 if ctx.quick else 12
     ssl_rows = []
@@ -113,16 +112,7 @@ def label_propagation_note(ctx: Context) -> Result:
             for s in range(splits):
                 X, _, y, y_part = _ssl_set(name, s, n_lab)
                 accs.append(run(X, y, y_part))
-            for key in accs[0]:
-                ssl_rows.append(
-                    [
-                        name,
-                        n_lab,
-                        key[0],
-                        "yes" if key[1] else "no",
-                        float(np.mean([a[key] for a in accs])),
-                    ]
-                )
+            ssl_rows += summary_rows(name, n_lab, accs)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, name in zip(axes, toy, strict=True):
         for key in [k for (n, k) in curves if n == name]:

@@ -36,6 +36,7 @@ __all__ = [
     "kernel_derivatives",
     "make_kernel_diag",
     "make_kernel_vector",
+    "median_pairwise_distance",
 ]
 
 _SQRT3 = np.sqrt(3.0)
@@ -320,3 +321,14 @@ def make_kernel_diag(kernel: K.Kernel, n_features: int) -> Callable[[np.ndarray]
         value = float(kernel.diag(np.zeros((1, n_features)))[0])
         return lambda x: value
     return lambda x: float(kernel.diag(x[None, :])[0])
+
+
+def median_pairwise_distance(X: np.ndarray) -> float:
+    """Median of the non-zero pairwise distances of ``X`` (1.0 if all points coincide).
+
+    The usual default length scale of an RBF kernel built from data.
+    """
+    from scipy.spatial.distance import pdist
+
+    dist = pdist(np.asarray(X, dtype=float))
+    return float(np.median(dist[dist > 0])) if np.any(dist > 0) else 1.0

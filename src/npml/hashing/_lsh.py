@@ -7,10 +7,10 @@ from numbers import Integral
 from typing import ClassVar
 
 import numpy as np
-from scipy.spatial.distance import pdist
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils._param_validation import Interval
 
+from ..gaussian_process._kernels import median_pairwise_distance
 from ._base import BaseBinaryEncoder
 
 __all__ = ["KernelLSH", "RandomHyperplaneLSH"]
@@ -147,9 +147,7 @@ class KernelLSH(BaseBinaryEncoder):
         idx = rng.choice(X.shape[0], size=p, replace=False)
         S = X[idx]
         if self.kernel is None:
-            dist = pdist(S)
-            scale = float(np.median(dist[dist > 0])) if np.any(dist > 0) else 1.0
-            self.kernel_ = RBF(scale)
+            self.kernel_ = RBF(median_pairwise_distance(S))
         else:
             self.kernel_ = self.kernel
         K = self.kernel_(S)

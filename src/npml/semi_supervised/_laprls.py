@@ -13,6 +13,7 @@ from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..gaussian_process._kernels import median_pairwise_distance
 from ._graphs import knn_graph
 from ._validation import check_partial_labels
 
@@ -116,12 +117,8 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
         """alpha for the target matrix Y (n, n_columns); the system depends on X and lab only,
         so several binary problems on the same points share one solve."""
         if self.kernel is None:
-            from scipy.spatial.distance import pdist
-
-            sub = X[:: max(1, X.shape[0] // 500)]
-            dist = pdist(sub)
-            scale = float(np.median(dist[dist > 0])) if np.any(dist > 0) else 1.0
-            self.kernel_ = RBF(scale)
+            # a subsample keeps the O(n^2) distance computation small
+            self.kernel_ = RBF(median_pairwise_distance(X[:: max(1, X.shape[0] // 500)]))
         else:
             self.kernel_ = self.kernel
         n, n_lab = X.shape[0], int(lab.sum())
