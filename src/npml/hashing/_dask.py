@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._index import HammingIndex
+from ._index import HammingIndex, check_ids, check_k, check_n_jobs
+from ._scan import MISSING_DISTANCE
 
 __all__ = ["is_dask_array", "sharded_search"]
 
@@ -75,7 +76,7 @@ def encode_blocks(est, X, packed: bool):
     return X.map_blocks(lambda b: fn(b), dtype=np.uint8, chunks=(X.chunks[0], (width,)))
 
 
-def sharded_search(codes, queries, k: int, *, n_bits: int, ids=None):
+def sharded_search(codes, queries, k: int, *, n_bits: int, ids=None, n_jobs=None):
     """Exact Hamming top-k over codes sharded as a dask array, merged by (distance, id).
 
     Parameters
@@ -84,35 +85,47 @@ def sharded_search(codes, queries, k: int, *, n_bits: int, ids=None):
         Row-chunked codes; each chunk is one shard.
     queries : ndarray of shape (n_queries, ceil(n_bits / 8)), uint8
     k : int
+        Clamped to ``n`` as in :meth:`HammingIndex.search`.
     n_bits : int
     ids : dask or numpy array of shape (n,), int64, optional
         Default: the global row numbers.
+    n_jobs : int or None, default=None
+        Threads of each shard's search (scikit-learn's meaning; ``None`` = 1: the
+        parallelism comes from the dask workers).
 
     Returns
     -------
-    D : ndarray of shape (n_queries, k), int32
-    I : ndarray of shape (n_queries, k), int64
+    D : ndarray of shape (n_queries, min(k, n)), int32
+    I : ndarray of shape (n_queries, min(k, n)), int64
     """
     import dask
     import dask.array as da
 
-    if not isinstance(k, int | np.integer) or k <= 0:
-        raise ValueError(f"k must be a positive integer; got {k!r}.")
+    k = check_k(k, int(codes.shape[0]))
+    n_jobs = check_n_jobs(n_jobs)
     codes = _rows_only(codes)
     if ids is None:
         ids = da.arange(codes.shape[0], chunks=(codes.chunks[0],), dtype=np.int64)
     elif not is_dask_array(ids):
-        ids = da.from_array(np.asarray(ids, dtype=np.int64), chunks=(codes.chunks[0],))
+        ids = da.from_array(check_ids(ids, "ids", codes.shape[0]), chunks=(codes.chunks[0],))
     else:
         ids = ids.rechunk((codes.chunks[0],))
     blocks = codes.to_delayed().ravel()
     id_blocks = ids.to_delayed().ravel()
 
     def shard_topk(block, block_ids):
-        index = HammingIndex(n_bits, n_threads=1)
+        index = HammingIndex(n_bits, n_jobs=n_jobs)
         index.add(np.asarray(block), ids=np.asarray(block_ids))
-        return index.search(queries, k)
+        D, I = index.search(queries, k)
+        pad = k - D.shape[1]  # shards smaller than k
+        if pad:
+            D = np.pad(D, ((0, 0), (0, pad)), constant_values=MISSING_DISTANCE)
+            I = np.pad(I, ((0, 0), (0, pad)), constant_values=-1)
+        return D, I
 
+    if k == 0:
+        m = np.atleast_2d(queries).shape[0]
+        return np.empty((m, 0), np.int32), np.empty((m, 0), np.int64)
     parts = dask.compute(
         *[dask.delayed(shard_topk)(b, i) for b, i in zip(blocks, id_blocks, strict=True)]
     )

@@ -10,7 +10,8 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ._index import HammingIndex
+from ._index import HammingIndex, check_n_jobs, jobs_from_deprecated
+from ._scan import resolve_n_jobs
 from ._spectral import ITQ
 
 __all__ = ["HashingNearestNeighbors"]
@@ -26,13 +27,17 @@ class HashingNearestNeighbors(BaseEstimator):
         ``ITQ(64)`` (capped at n_features bits).
     n_neighbors : int, default=5
     n_candidates : int, default=100
-        Hamming candidates re-ranked with ``metric``; 0 returns the Hamming neighbours and
-        Hamming distances without re-ranking (then X is not stored).
+        Hamming candidates re-ranked with ``metric`` (at least ``n_neighbors``, at most the
+        training set); 0 returns the Hamming neighbours and Hamming distances without
+        re-ranking (then X is not stored).
     metric : {"euclidean", "sqeuclidean", "manhattan", "cosine"} (or the aliases "l2", "l1",
         "cityblock"), default="euclidean"
         Metric of the exact re-ranking.
-    n_threads : int or None, default=None
-        Cores for the Hamming search.
+    n_jobs : int or None, default=None
+        Threads of the Hamming search, with scikit-learn's meaning (``None``: 1 unless in a
+        ``joblib.parallel_config`` context; ``-1``: all cores).
+    n_threads : int or None
+        Deprecated alias of ``n_jobs`` (``n_threads=None`` meant all cores).
 
     Attributes
     ----------
@@ -40,6 +45,7 @@ class HashingNearestNeighbors(BaseEstimator):
     index_ : HammingIndex
         Codes of the training points, with ids 0..n-1.
     n_features_in_ : int
+    n_samples_fit_ : int
     """
 
     _parameter_constraints: ClassVar[dict] = {
@@ -49,30 +55,47 @@ class HashingNearestNeighbors(BaseEstimator):
         "metric": [
             StrOptions({"euclidean", "cosine", "manhattan", "sqeuclidean", "l1", "l2", "cityblock"})
         ],
-        "n_threads": [None, Interval(Integral, 1, None, closed="left")],
+        "n_jobs": [None, Integral],
+        "n_threads": [None, Interval(Integral, 1, None, closed="left"), StrOptions({"deprecated"})],
     }
 
     def __init__(
-        self, encoder=None, *, n_neighbors=5, n_candidates=100, metric="euclidean", n_threads=None
+        self,
+        encoder=None,
+        *,
+        n_neighbors=5,
+        n_candidates=100,
+        metric="euclidean",
+        n_jobs=None,
+        n_threads="deprecated",
     ):
         self.encoder = encoder
         self.n_neighbors = n_neighbors
         self.n_candidates = n_candidates
         self.metric = metric
+        self.n_jobs = n_jobs
         self.n_threads = n_threads
+
+    def _n_jobs(self):
+        return check_n_jobs(
+            jobs_from_deprecated(self.n_jobs, self.n_threads, type(self).__name__, stacklevel=4)
+        )
 
     def fit(self, X, y=None):
         """Encode and index ``X`` of shape (n_samples, n_features)."""
         self._validate_params()
+        n_jobs = self._n_jobs()
         X = validate_data(self, X, dtype=np.float64)
         enc = (
             ITQ(min(64, X.shape[1]), random_state=0)
             if self.encoder is None
             else clone(self.encoder)
         )
-        self.encoder_ = enc.fit(X)
-        self.index_ = HammingIndex(self.encoder_.n_bits, n_threads=self.n_threads)
-        self.index_.add(self.encoder_.encode(X))
+        encoder = enc.fit(X)
+        index = HammingIndex(encoder.n_bits, n_jobs=n_jobs)
+        index.add(encoder.encode(X))
+        self.encoder_, self.index_ = encoder, index
+        self.n_samples_fit_ = X.shape[0]
         self._X = X if self.n_candidates else None
         return self
 
@@ -82,8 +105,10 @@ class HashingNearestNeighbors(BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_queries, n_features) or None
-            ``None`` queries the training points themselves (each is its own first match).
+            ``None`` queries the training points themselves, each point excluded from its
+            own neighbours (as scikit-learn does).
         n_neighbors : int or None
+            At most ``n_samples_fit_`` (``n_samples_fit_ - 1`` with ``X=None``).
         return_distance : bool, default=True
 
         Returns
@@ -91,22 +116,40 @@ class HashingNearestNeighbors(BaseEstimator):
         dist : ndarray of shape (n_queries, n_neighbors), float
             ``metric`` distances after re-ranking, or Hamming distances without it.
         ind : ndarray of shape (n_queries, n_neighbors), int64
-            Training indices (-1 where fewer exist).
+            Training indices.
         """
         check_is_fitted(self)
         k = self.n_neighbors if n_neighbors is None else n_neighbors
-        if not isinstance(k, Integral) or k <= 0:
+        if isinstance(k, bool) or not isinstance(k, Integral) or k <= 0:
             raise ValueError(f"n_neighbors must be a positive integer; got {k!r}.")
-        Q = self._X if X is None and self._X is not None else X
-        if Q is None:
-            raise ValueError("kneighbors(X=None) needs n_candidates > 0 (the stored X).")
-        Q = validate_data(self, Q, dtype=np.float64, reset=False)
-        n_cand = max(k, self.n_candidates) if self.n_candidates else k
-        D, I = self.index_.search(self.encoder_.encode(Q), n_cand)
-        if not self.n_candidates:
-            dist, ind = D[:, :k].astype(float), I[:, :k]
+        k = int(k)
+        n_fit = self.n_samples_fit_
+        query_is_train = X is None
+        if k + query_is_train > n_fit:
+            bound = (
+                "n_samples_fit - 1 (X=None excludes each point)"
+                if query_is_train
+                else ("n_samples_fit")
+            )
+            raise ValueError(
+                f"Expected n_neighbors <= {bound}, but n_neighbors = {k}, n_samples_fit = {n_fit}."
+            )
+        n_threads = resolve_n_jobs(self._n_jobs())
+        if query_is_train:
+            Q = self._X
+            codes = self.index_.reconstruct(np.arange(n_fit))
         else:
-            dist, ind = self._rerank(Q, I, k)
+            Q = validate_data(self, X, dtype=np.float64, reset=False)
+            codes = self.encoder_.encode(Q)
+        kq = k + query_is_train  # one more, to drop the point itself
+        n_cand = min(max(kq, self.n_candidates), n_fit) if self.n_candidates else kq
+        D, I = self.index_._search(self.index_._words(codes, "queries"), n_cand, n_threads)
+        if self.n_candidates:
+            dist, ind = self._rerank(Q, I, kq)
+        else:
+            dist, ind = D.astype(float), I
+        if query_is_train:
+            dist, ind = _drop_self(dist, ind, k)
         return (dist, ind) if return_distance else ind
 
     def _rerank(self, Q, I, k):
@@ -141,3 +184,14 @@ class HashingNearestNeighbors(BaseEstimator):
                 np.isfinite(d[rows, order]), cand[rows, order], -1
             )
         return dist, ind
+
+
+def _drop_self(dist: np.ndarray, ind: np.ndarray, k: int):
+    """Remove each query's own index from its row (or the last column where it is absent)."""
+    m = ind.shape[0]
+    own = ind == np.arange(m)[:, None]
+    # a point always matches itself at distance 0, but equal codes may crowd it out
+    missing = ~own.any(axis=1)
+    own[missing, -1] = True
+    keep = ~own
+    return dist[keep].reshape(m, -1)[:, :k], ind[keep].reshape(m, -1)[:, :k]
