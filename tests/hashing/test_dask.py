@@ -60,6 +60,16 @@ def test_sharded_search_matches_one_index(client):
     Ds, Is = sharded_search(da.from_array(codes, chunks=(2000, 8)), q, 12, n_bits=64, ids=ids)
     np.testing.assert_array_equal(Ds, D)
     np.testing.assert_array_equal(Is, I)
+    # shards smaller than k, threads inside each shard, k clamped to the number of codes
+    D, I = index.search(q, 700)
+    small = da.from_array(codes, chunks=(500, 8))
+    Ds, Is = sharded_search(small, q, 700, n_bits=64, ids=ids, n_jobs=2)
+    np.testing.assert_array_equal(Ds, D)
+    np.testing.assert_array_equal(Is, I)
+    Ds, Is = sharded_search(small[:30], q, 10**9, n_bits=64, ids=ids[:30])
+    assert Ds.shape == Is.shape == (25, 30)
+    with pytest.raises(ValueError, match="2\\*\\*63"):
+        sharded_search(small[:2], q, 1, n_bits=64, ids=[1, 2**63 - 1])
 
 
 def test_dask_refusals(client):

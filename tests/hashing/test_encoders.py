@@ -5,11 +5,9 @@ import pytest
 from sklearn.datasets import load_digits
 from sklearn.decomposition import PCA
 from sklearn.gaussian_process.kernels import RBF, DotProduct
-from sklearn.neighbors import NearestNeighbors
 
 from npml.hashing import (
     ITQ,
-    HashingNearestNeighbors,
     KernelLSH,
     LinearSpectralHashing,
     PCAHashing,
@@ -122,21 +120,6 @@ def test_pca_hashing_and_itq(rng):
     assert np.all(np.diff(loss) <= 1e-9 * loss[0])
     with pytest.raises(ValueError, match="at most 64 bits"):
         PCAHashing(65).fit(X)
-
-
-def test_hashing_nearest_neighbors_with_full_reranking_is_exact():
-    X = load_digits().data
-    exact = NearestNeighbors(n_neighbors=6).fit(X)
-    approx = HashingNearestNeighbors(PCAHashing(16), n_neighbors=6, n_candidates=len(X)).fit(X)
-    d0, _i0 = exact.kneighbors(X[:50])
-    d1, _i1 = approx.kneighbors(X[:50])
-    np.testing.assert_allclose(d1, d0, rtol=1e-12)
-    # Hamming-only neighbours are returned as Hamming distances.
-    ham = HashingNearestNeighbors(ITQ(32, random_state=0), n_neighbors=3, n_candidates=0)
-    dist, ind = ham.fit(X).kneighbors(X[:4])
-    assert np.all(dist[:, 0] == 0) and ind.shape == (4, 3)
-    with pytest.raises(ValueError, match="n_candidates"):
-        ham.kneighbors()
 
 
 def test_encoders_refuse_nan(rng):

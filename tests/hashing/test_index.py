@@ -161,7 +161,7 @@ def test_save_load_round_trip_and_corruption(rng, tmp_path):
         np.testing.assert_array_equal(a, b)
     raw = path.read_bytes()
     (tmp_path / "short").write_bytes(raw[:-40])
-    with pytest.raises(ValueError, match="truncated|checksum"):
+    with pytest.raises(ValueError, match=r"truncated|checksum"):
         HammingIndex.load(tmp_path / "short")
     flipped = bytearray(raw)
     flipped[100] ^= 0xFF
@@ -218,9 +218,9 @@ def test_ids_are_checked_everywhere():
     _, I = index.search(codes[:1], 3)
     assert sorted(I[0].tolist()) == [1, 2, sentinel - 1]
     for bad in ([1.7], np.array([2.0]), [True], [sentinel]):
-        with pytest.raises(ValueError, match="integers|2\\*\\*63"):
+        with pytest.raises(ValueError, match=r"integers|2\*\*63"):
             index.remove_ids(bad)
-        with pytest.raises(ValueError, match="integers|2\\*\\*63"):
+        with pytest.raises(ValueError, match=r"integers|2\*\*63"):
             index.reconstruct(bad)
     assert index.ntotal == 3  # remove_ids([1.7]) no longer removes id 1
     assert index.remove_ids([]) == 0
