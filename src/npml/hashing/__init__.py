@@ -2,8 +2,10 @@
 
 Encoders (scikit-learn transformers): ``RandomHyperplaneLSH``, ``KernelLSH`` (with the
 pre-image variant of §5.1), ``SpectralHashing``, ``LinearSpectralHashing`` (Algorithm 1),
-``PCAHashing`` and ``ITQ``.  Search: ``HammingIndex`` (exact, compiled, ids, save/load) and
-``HashingNearestNeighbors`` (encoder + index + exact re-ranking).  Dask arrays are accepted
+``PCAHashing`` and ``ITQ``.  Search: ``HammingIndex`` (exact flat scan, compiled, ids,
+save/load), ``HammingMultiIndex`` (the same contract and results by multi-index hashing,
+sub-linear where neighbours are near) and ``HashingNearestNeighbors`` (encoder + index +
+exact re-ranking).  Dask arrays are accepted
 by ``fit``/``transform``/``encode`` of the linear encoders, and ``sharded_search`` searches
 codes sharded over a dask cluster.
 """
@@ -12,6 +14,7 @@ from ._base import BaseBinaryEncoder
 from ._dask import sharded_search
 from ._index import HammingIndex, pack_bits, unpack_bits
 from ._lsh import KernelLSH, RandomHyperplaneLSH
+from ._multi_index import HammingMultiIndex
 from ._neighbors import HashingNearestNeighbors
 from ._spectral import ITQ, LinearSpectralHashing, PCAHashing, SpectralHashing
 
@@ -19,6 +22,7 @@ __all__ = [
     "ITQ",
     "BaseBinaryEncoder",
     "HammingIndex",
+    "HammingMultiIndex",
     "HashingNearestNeighbors",
     "KernelLSH",
     "LinearSpectralHashing",

@@ -44,6 +44,13 @@ try:
 except ImportError:  # pragma: no cover - exercised only without numba
     HAVE_NUMBA = False
 
+if HAVE_NUMBA:
+    import numba
+
+    _NUMBA_THREADS = int(numba.config.NUMBA_NUM_THREADS)
+else:  # pragma: no cover
+    _NUMBA_THREADS = 1 << 30
+
 __all__ = [
     "HAVE_NUMBA",
     "MISSING_DISTANCE",
@@ -51,6 +58,7 @@ __all__ = [
     "range_search",
     "resolve_n_jobs",
     "run_tasks",
+    "sort_segments",
     "topk_search",
 ]
 
@@ -137,14 +145,14 @@ if HAVE_NUMBA:
             hi[pos] = idx
 
     @njit(inline="always")
-    def _distance(db, i, q, j):
+    def code_distance(db, i, q, j):
         d = 0
         for w in range(db.shape[0]):
             d += popcount(db[w, i] ^ q[j, w])
         return d
 
     @njit(inline="always")
-    def _count_within(db, b0, nb, q, j, thr, acc):
+    def count_within(db, b0, nb, q, j, thr, acc):
         """How many of codes b0..b0+nb are within distance ``thr`` of query j (vector loop)."""
         n_words = db.shape[0]
         cnt = 0
@@ -204,7 +212,7 @@ if HAVE_NUMBA:
     @njit(inline="always")
     def _scan_block(db, ids, b0, nb, q, j, hd, hi, k, strict, acc):
         """Offer codes b0..b0+nb to query j's heap."""
-        if _count_within(db, b0, nb, q, j, hd[0] - strict, acc) == 0:
+        if count_within(db, b0, nb, q, j, hd[0] - strict, acc) == 0:
             return
         # distances of the block into acc, then 16 at a time against the current bound
         _distances_into(db, b0, nb, q, j, acc)
@@ -311,12 +319,12 @@ if HAVE_NUMBA:
                 c = lims[j * n_parts + p] if fill else 0
                 for b0 in range(lo, hi, block):
                     nb = min(hi, b0 + block) - b0
-                    hits = _count_within(db, b0, nb, q, j, radius, acc)
+                    hits = count_within(db, b0, nb, q, j, radius, acc)
                     if not fill or hits == 0:
                         c += hits
                         continue
                     for i in range(b0, b0 + nb):
-                        d = _distance(db, i, q, j)
+                        d = code_distance(db, i, q, j)
                         if d <= radius:
                             D[c] = d
                             I[c] = ids[i]
@@ -326,7 +334,7 @@ if HAVE_NUMBA:
             fetch_add(state, 1, 1)
 
     @njit(nogil=True, cache=True)
-    def _sort_segments(lims, D, I, n_bits):
+    def sort_segments(lims, D, I, n_bits):
         """Sort each query's segment by (distance, id): counting sort on the distance."""
         m = lims.shape[0] - 1
         count = np.zeros(n_bits + 2, dtype=np.int64)
@@ -381,8 +389,8 @@ def _pool(n_helpers: int) -> ThreadPoolExecutor:
         return _POOL
 
 
-_CONTROLLER = None
-_CONTROLLER_KEY = -1
+_OPENMP_GETTERS: list = []
+_OPENMP_KEY = -1
 
 
 def _openmp_limit() -> int | None:
@@ -390,27 +398,51 @@ def _openmp_limit() -> int | None:
 
     :func:`npml.utils.effective_n_jobs` asks threadpoolctl the same question, but builds a
     new controller (a scan of every loaded library, ~5 ms) on each call, as long as a whole
-    single-query search; here the controller is kept and rebuilt only when new modules
-    were imported (which is how new OpenMP runtimes get loaded).  Limits set by
-    ``threadpool_limits`` are read live from the runtimes.
+    single-query search.  Here the runtimes' ``omp_get_max_threads`` are looked up once and
+    again only when new modules were imported (which is how new OpenMP runtimes get
+    loaded); a ``threadpool_limits`` is then read live from them.
     """
-    global _CONTROLLER, _CONTROLLER_KEY
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
-        return None
+    global _OPENMP_GETTERS, _OPENMP_KEY
     key = len(sys.modules)
-    if _CONTROLLER is None or key != _CONTROLLER_KEY:
-        _CONTROLLER, _CONTROLLER_KEY = ThreadpoolController(), key
-    limits = [c.num_threads for c in _CONTROLLER.lib_controllers if c.user_api == "openmp"]
-    return min(limits) if limits else None
+    if key != _OPENMP_KEY:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+            return None
+        getters = []
+        for c in ThreadpoolController().lib_controllers:
+            fn = getattr(getattr(c, "dynlib", None), "omp_get_max_threads", None)
+            if c.user_api == "openmp" and fn is not None:
+                getters.append(fn)
+        _OPENMP_GETTERS, _OPENMP_KEY = getters, key
+    return min((int(fn()) for fn in _OPENMP_GETTERS), default=None)
 
 
-@functools.lru_cache(maxsize=256)
-def _joblib_n_jobs(n_jobs, backend: type, backend_n_jobs, nesting_level) -> int:
+_JOBS_CACHE: dict = {}
+
+
+def _joblib_n_jobs(n_jobs) -> int:
+    """``joblib.effective_n_jobs(n_jobs)``, cached per active ``parallel_config``.
+
+    joblib keeps the active configuration in a thread-local dict that ``parallel_config``
+    replaces on entry and restores on exit, so its identity is a cheap key (joblib's own
+    call costs ~10 us, ~160 us for negative n_jobs, as much as a small search).  The
+    cache holds the dict itself, so its id cannot be reused while cached.
+    """
     import joblib
 
-    return int(joblib.effective_n_jobs(n_jobs))
+    try:
+        cfg = joblib.parallel._backend.__dict__.get("config")
+    except AttributeError:  # pragma: no cover - a joblib without the thread-local
+        return int(joblib.effective_n_jobs(n_jobs))
+    hit = _JOBS_CACHE.get(n_jobs)
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
+    n = int(joblib.effective_n_jobs(n_jobs))
+    if len(_JOBS_CACHE) > 64:
+        _JOBS_CACHE.clear()
+    _JOBS_CACHE[n_jobs] = (cfg, n)
+    return n
 
 
 def resolve_n_jobs(n_jobs: int | None) -> int:
@@ -418,28 +450,18 @@ def resolve_n_jobs(n_jobs: int | None) -> int:
 
     scikit-learn's meaning (None = 1 unless inside ``joblib.parallel_config(n_jobs=...)``,
     -1 = all cores), capped by the cores this process may use, by numba's thread limit and
-    by a ``threadpoolctl.threadpool_limits`` on OpenMP.  The joblib part is cached per
-    (n_jobs, active backend), so a search pays microseconds for it, not milliseconds.
-    ``n_jobs`` must already be validated (the indexes do it once, at construction).
+    by a ``threadpoolctl.threadpool_limits`` on OpenMP.  ``n_jobs`` must already be
+    validated (the indexes do it once, at construction).
     """
     if n_jobs == 1:
         return 1
-    from joblib.parallel import get_active_backend
-
-    backend, backend_n_jobs = get_active_backend()
-    n = _joblib_n_jobs(
-        n_jobs, type(backend), backend_n_jobs, getattr(backend, "nesting_level", None)
-    )
+    n = _joblib_n_jobs(n_jobs)
     if n <= 1:
         return 1
     limit = _openmp_limit()
     if limit is not None:
         n = min(n, limit)
-    n = min(n, _cpu_count())
-    if HAVE_NUMBA:
-        import numba
-
-        n = min(n, int(numba.config.NUMBA_NUM_THREADS))
+    n = min(n, _cpu_count(), _NUMBA_THREADS)
     return max(1, n)
 
 
@@ -521,15 +543,15 @@ def topk_search(db, ids, n: int, q, k: int, n_threads: int, *, ids_increasing: b
         return D, I
     if HAVE_NUMBA and _USE_COMPILED:
         tile, n_parts, part_len = _plan(m, n, k, n_threads)
-        part_d = np.empty((m, n_parts, k), dtype=np.int32)
-        part_i = np.empty((m, n_parts, k), dtype=np.int64)
+        if n_parts == 1:  # the tasks write the result directly (k <= n: no empty slot)
+            part_d, part_i = D.reshape(m, 1, k), I.reshape(m, 1, k)
+        else:
+            part_d = np.empty((m, n_parts, k), dtype=np.int32)
+            part_i = np.empty((m, n_parts, k), dtype=np.int64)
         n_tasks = -(-m // tile) * n_parts
         args = (db, ids, n, q, k, tile, n_parts, part_len, int(ids_increasing), part_d, part_i)
         run_tasks(_topk_worker, args, n_tasks, n_threads)
-        if n_parts == 1:
-            D[:] = part_d[:, 0, :]
-            I[:] = np.where(part_i[:, 0, :] == NO_ID, -1, part_i[:, 0, :])
-        else:
+        if n_parts > 1:
             _merge_parts(part_d, part_i, k, D, I)
         return D, I
     for j0 in range(0, m, 64):  # numpy path: lexicographic (distance, id) selection
@@ -569,7 +591,7 @@ def range_search(db, ids, n: int, q, radius: int, n_threads: int, n_bits: int):
         D = np.empty(starts[-1], dtype=np.int32)
         I = np.empty(starts[-1], dtype=np.int64)
         run_tasks(_range_worker, (*head, counts, starts, D, I), n_tasks, n_threads)
-        _sort_segments(lims, D, I, n_bits)
+        sort_segments(lims, D, I, n_bits)
         return lims, D, I
     Ds, Is = [], []
     for j in range(m):
