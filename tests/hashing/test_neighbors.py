@@ -21,11 +21,14 @@ def test_full_reranking_is_exact():
     assert np.all(dist[:, 0] == 0) and ind.shape == (4, 3)
 
 
+@pytest.mark.parametrize("index", ["flat", "multi-index"])
 @pytest.mark.parametrize("n_candidates", [0, 40, 10**6])
-def test_kneighbors_without_X_excludes_each_point_like_scikit_learn(rng, n_candidates):
+def test_kneighbors_without_X_excludes_each_point_like_scikit_learn(rng, n_candidates, index):
     X = load_digits().data[:400]
     k = 5
-    model = HashingNearestNeighbors(PCAHashing(16), n_neighbors=k, n_candidates=n_candidates).fit(X)
+    model = HashingNearestNeighbors(
+        PCAHashing(16), n_neighbors=k, n_candidates=n_candidates, index=index
+    ).fit(X)
     dist, ind = model.kneighbors()
     assert dist.shape == ind.shape == (400, k)
     assert not np.any(ind == np.arange(400)[:, None])  # never its own neighbour
@@ -79,3 +82,21 @@ def test_n_jobs_and_deprecated_n_threads():
     assert old.get_params()["n_threads"] == 2  # stored verbatim
     with pytest.raises(ValueError, match="n_jobs"):
         HashingNearestNeighbors(n_jobs=0).fit(X)
+
+
+def test_multi_index_gives_the_flat_answers(monkeypatch):
+    import npml.hashing._multi_index as mih
+
+    monkeypatch.setattr(mih, "_MIN_TAIL", 0)  # tables even for this small set
+    X = load_digits().data
+    flat = HashingNearestNeighbors(ITQ(32, random_state=0), n_neighbors=8, n_candidates=60)
+    multi = HashingNearestNeighbors(
+        ITQ(32, random_state=0), n_neighbors=8, n_candidates=60, index="multi-index"
+    )
+    flat.fit(X)
+    multi.fit(X)
+    assert multi.index_.n_tables_ > 0
+    for a, b in zip(flat.kneighbors(X[:100]), multi.kneighbors(X[:100]), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="index"):
+        HashingNearestNeighbors(index="hnsw").fit(X)

@@ -7,10 +7,11 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
-from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions
 from ._index import HammingIndex, check_n_jobs, jobs_from_deprecated
+from ._multi_index import HammingMultiIndex
 from ._scan import resolve_n_jobs
 from ._spectral import ITQ
 
@@ -33,6 +34,10 @@ class HashingNearestNeighbors(BaseEstimator):
     metric : {"euclidean", "sqeuclidean", "manhattan", "cosine"} (or the aliases "l2", "l1",
         "cityblock"), default="euclidean"
         Metric of the exact re-ranking.
+    index : {"flat", "multi-index"}, default="flat"
+        The exact Hamming search: :class:`HammingIndex` (a scan) or
+        :class:`HammingMultiIndex` (multi-index hashing: the same candidates, sub-linear
+        where neighbours are near).
     n_jobs : int or None, default=None
         Threads of the Hamming search, with scikit-learn's meaning (``None``: 1 unless in a
         ``joblib.parallel_config`` context; ``-1``: all cores).
@@ -42,7 +47,7 @@ class HashingNearestNeighbors(BaseEstimator):
     Attributes
     ----------
     encoder_ : fitted encoder
-    index_ : HammingIndex
+    index_ : HammingIndex or HammingMultiIndex
         Codes of the training points, with ids 0..n-1.
     n_features_in_ : int
     n_samples_fit_ : int
@@ -55,6 +60,7 @@ class HashingNearestNeighbors(BaseEstimator):
         "metric": [
             StrOptions({"euclidean", "cosine", "manhattan", "sqeuclidean", "l1", "l2", "cityblock"})
         ],
+        "index": [StrOptions({"flat", "multi-index"})],
         "n_jobs": [None, Integral],
         "n_threads": [None, Interval(Integral, 1, None, closed="left"), StrOptions({"deprecated"})],
     }
@@ -66,6 +72,7 @@ class HashingNearestNeighbors(BaseEstimator):
         n_neighbors=5,
         n_candidates=100,
         metric="euclidean",
+        index="flat",
         n_jobs=None,
         n_threads="deprecated",
     ):
@@ -73,6 +80,7 @@ class HashingNearestNeighbors(BaseEstimator):
         self.n_neighbors = n_neighbors
         self.n_candidates = n_candidates
         self.metric = metric
+        self.index = index
         self.n_jobs = n_jobs
         self.n_threads = n_threads
 
@@ -92,7 +100,8 @@ class HashingNearestNeighbors(BaseEstimator):
             else clone(self.encoder)
         )
         encoder = enc.fit(X)
-        index = HammingIndex(encoder.n_bits, n_jobs=n_jobs)
+        cls = HammingMultiIndex if self.index == "multi-index" else HammingIndex
+        index = cls(encoder.n_bits, n_jobs=n_jobs)
         index.add(encoder.encode(X))
         self.encoder_, self.index_ = encoder, index
         self.n_samples_fit_ = X.shape[0]
