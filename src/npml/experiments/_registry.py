@@ -261,7 +261,7 @@ SECTION_MODULES: dict[str, tuple[str, ...]] = {
     "rl": ("npml.experiments.rl",),
     "robotics": ("npml.experiments.robotics",),
     "input-noise": ("npml.experiments.input_noise",),
-    "hashing": ("npml.experiments.hashing",),
+    "hashing": ("npml.experiments.hashing", "npml.experiments.hashing_search"),
     "semi-supervised": ("npml.experiments.semi_supervised",),
 }
 
