@@ -90,6 +90,8 @@ def main():
                 f" {r['faiss_ms']:9.4f} [{r['faiss_q1_ms']:.4f}-{r['faiss_q3_ms']:.4f}]"
                 f" {r['ratio']:7.2f}x {r['npml_codes_per_s_core'] / lim:9.0%}"
                 f" {r['faiss_codes_per_s_core'] / lim:9.0%}"
+                f"   | {r['npml_codes_per_cpu_s'] / lim:5.0%}"
+                f" {r['faiss_codes_per_cpu_s'] / lim:5.0%}"
                 f"{'' if r['same_distances'] else '  DISTANCES DIFFER'}"
             )
         print(

@@ -318,6 +318,13 @@ def flat_speed(
                         "faiss_codes_per_s_core": n * m / b["median"] / t,
                         "npml_cpu_per_wall": a["cpu_per_wall"],
                         "faiss_cpu_per_wall": b["cpu_per_wall"],
+                        # the same per CPU second actually received (fair on a busy machine)
+                        "npml_codes_per_cpu_s": n
+                        * m
+                        / (a["median"] * max(a["cpu_per_wall"], 1e-9)),
+                        "faiss_codes_per_cpu_s": n
+                        * m
+                        / (b["median"] * max(b["cpu_per_wall"], 1e-9)),
                         "same_distances": same,
                     }
                 )

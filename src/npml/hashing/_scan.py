@@ -9,9 +9,10 @@ vector loop is almost the only work:
   queries, so memory traffic is ``n / tile`` codes per query, not ``n``;
 * for a block and a query, a vector pass counts the codes whose distance could enter the
   query's top-k (``d < kth`` when ids increase along storage, which is the default,
-  ``d <= kth`` otherwise); only where that count is non-zero are the block's 64-code
-  sub-blocks re-scanned in scalar code that updates a max-heap of ``(distance, id)`` pairs;
-  after the first few thousand codes almost every block is skipped by one vector pass;
+  ``d <= kth`` otherwise); only where that count is non-zero are the block's distances
+  written to a buffer (another vector pass) and checked 16 at a time against the current
+  bound, the few survivors entering a max-heap of ``(distance, id)`` pairs; after the
+  first few thousand codes almost every block is dismissed by the first pass;
 * work is split into tasks (a tile of queries x a part of the database) that threads
   *claim* from an atomic counter.  A thread that the OS does not schedule (the machine is
   shared) simply claims nothing: the calling thread never waits for a helper that has not
