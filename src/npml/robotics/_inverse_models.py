@@ -186,6 +186,41 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             q = out[i] = self._search(x, q)
         return out.ravel() if self._y_1d else out
 
+    def solve(self, x, q_start, *, max_iter: int | None = None) -> np.ndarray:
+        """One target from one posture: ``argmin_q E(x, q)`` searched from ``q_start``.
+
+        The control loop's hot path (one call per control tick): the same search as
+        :meth:`predict_trajectory`, with only cheap checks.
+
+        Parameters
+        ----------
+        x : array-like of shape (n_task_dims,)
+            Target position.
+        q_start : array-like of shape (n_joints,)
+            The current posture (or the previous joint target).
+        max_iter : int or None, default=None
+            Iterations of the search; ``None`` uses ``max_search_iter``.
+
+        Returns
+        -------
+        q : ndarray of shape (n_joints,)
+        """
+        check_is_fitted(self)
+        x = np.asarray(x, dtype=float).reshape(-1)
+        q = np.asarray(q_start, dtype=float).reshape(-1)
+        if x.size != self.n_features_in_ or not np.all(np.isfinite(x)):
+            raise ValueError(
+                f"x must hold {self.n_features_in_} finite task coordinates; got shape "
+                f"{np.shape(x)}."
+            )
+        if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"q_start must hold {self.n_joints_} finite joint angles; got shape {q.shape}."
+            )
+        if max_iter is not None and (not isinstance(max_iter, Integral) or max_iter < 1):
+            raise ValueError(f"max_iter must be a positive integer or None; got {max_iter!r}.")
+        return self._search(x, q, max_iter)
+
     def _nearest_postures(self, X: np.ndarray) -> np.ndarray:
         """The training posture whose position is closest to each row of X."""
         d2 = (X**2).sum(1)[:, None] - 2 * X @ self.X_train_.T + (self.X_train_**2).sum(1)[None, :]
@@ -199,7 +234,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             )
         return q
 
-    def _search(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def _search(self, x: np.ndarray, q: np.ndarray, max_iter: int | None = None) -> np.ndarray:
         """argmin_q E(x, q) by L-BFGS-B from q (within the joint bounds)."""
         bounds = None
         if self.bounds_ is not None:
@@ -213,7 +248,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             jac=True,
             method="L-BFGS-B",
             bounds=bounds,
-            options={"maxiter": self.max_search_iter},
+            options={"maxiter": self.max_search_iter if max_iter is None else max_iter},
         )
         return self.q_mean_ + self.q_scale_ * res.x
 
