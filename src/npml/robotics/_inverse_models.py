@@ -22,6 +22,7 @@ and joint coordinate scaled to unit variance on the training data).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -36,9 +37,40 @@ from sklearn.utils._available_if import available_if
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..gaussian_process import predict_gradient
+from ..gaussian_process import (
+    check_supported_kernel,
+    kernel_derivatives,
+    kernel_expansion,
+    predict_gradient,
+)
 
 __all__ = ["ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"]
+
+
+#: Largest magnitude accepted in training data: squares and variances must not overflow.
+_MAX_ABS = 1e150
+
+
+def _check_magnitude(A: np.ndarray, name: str) -> None:
+    big = float(np.max(np.abs(A))) if A.size else 0.0
+    if big > _MAX_ABS:
+        raise ValueError(
+            f"{name} has entries of magnitude {big:.3g}, above {_MAX_ABS:.0e}, where the "
+            "variances and kernels would overflow; rescale the data (positions in metres, "
+            "joint angles in radians)."
+        )
+
+
+@contextmanager
+def _atomic(model):
+    """Restore the model's state if the block raises (a failed fit changes nothing)."""
+    saved = dict(model.__dict__)
+    try:
+        yield
+    except BaseException:
+        model.__dict__.clear()
+        model.__dict__.update(saved)
+        raise
 
 
 def _scale(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,17 +115,29 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         self
         """
-        self._validate_params()
-        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
-        self._y_1d = y.ndim == 1
-        Q = y.reshape(y.shape[0], -1).astype(float)
-        self.n_joints_ = Q.shape[1]
-        self.x_mean_, self.x_scale_ = _scale(X)
-        self.q_mean_, self.q_scale_ = _scale(Q)
-        self.bounds_ = self._check_bounds(Q)
-        self._fit_energy(X, Q)
-        self.X_train_, self.Q_train_ = X, Q
+        with _atomic(self):
+            self._validate_params()
+            X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
+            _check_magnitude(X, "X")
+            _check_magnitude(y, "y")
+            self._y_1d = y.ndim == 1
+            Q = y.reshape(y.shape[0], -1).astype(float)
+            self.n_joints_ = Q.shape[1]
+            self.x_mean_, self.x_scale_ = _scale(X)
+            self.q_mean_, self.q_scale_ = _scale(Q)
+            self.bounds_ = self._check_bounds(Q)
+            self._fit_energy(X, Q)
+            self._check_fitted_energy()
+            self.X_train_, self.Q_train_ = X, Q
         return self
+
+    def _check_fitted_energy(self) -> None:
+        weights = getattr(self, "weights_", None)
+        if weights is not None and not np.all(np.isfinite(weights)):
+            raise ValueError(
+                "the fitted energy has non-finite weights (numerical breakdown); the model is "
+                "unchanged. Rescale the data or change the kernel width."
+            )
 
     def _check_bounds(self, Q: np.ndarray) -> np.ndarray | None:
         if self.joint_bounds is None:
@@ -420,6 +464,7 @@ class ForwardModelIK(_EnergyIK):
     def _fit_energy(self, X, Q):
         base = self.regressor if self.regressor is not None else _default_forward_gp(Q.shape[1])
         self.forward_model_ = clone(base).fit(Q, X)
+        self._refresh_expansion()
 
     def _has_online_regressor(self):
         return hasattr(self.regressor, "partial_fit")
@@ -437,33 +482,57 @@ class ForwardModelIK(_EnergyIK):
         -------
         self
         """
-        first = not hasattr(self, "forward_model_")
-        if first:
-            self._validate_params()
-        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
-        Q = y.reshape(y.shape[0], -1).astype(float)
-        if first:
-            model = clone(self.regressor).partial_fit(Q, X)
-            self._y_1d = y.ndim == 1
-            self.n_joints_ = Q.shape[1]
-            # a fixed scaling (the first batch's) keeps earlier searches comparable
-            self.x_mean_, self.x_scale_ = _scale(X)
-            self.q_mean_, self.q_scale_ = _scale(Q)
-            self.bounds_ = self._check_bounds(Q)
-            self.forward_model_ = model
+        with _atomic(self):
+            first = not hasattr(self, "forward_model_")
+            if first:
+                self._validate_params()
+            X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
+            _check_magnitude(X, "X")
+            _check_magnitude(y, "y")
+            Q = y.reshape(y.shape[0], -1).astype(float)
+            if first:
+                model = clone(self.regressor).partial_fit(Q, X)
+                self._y_1d = y.ndim == 1
+                self.n_joints_ = Q.shape[1]
+                # a fixed scaling (the first batch's) keeps earlier searches comparable
+                self.x_mean_, self.x_scale_ = _scale(X)
+                self.q_mean_, self.q_scale_ = _scale(Q)
+                self.bounds_ = self._check_bounds(Q)
+                self.forward_model_ = model
+                self.X_train_, self.Q_train_ = X, Q
+                self._refresh_expansion()
+                return self
+            if Q.shape[1] != self.n_joints_:
+                raise ValueError(
+                    f"y has {Q.shape[1]} joints; the model was fitted with {self.n_joints_}."
+                )
+            self.forward_model_.partial_fit(Q, X)  # atomic itself
+            # the default start of predict searches the latest batch only (O(1) per update)
             self.X_train_, self.Q_train_ = X, Q
-            return self
-        if Q.shape[1] != self.n_joints_:
-            raise ValueError(
-                f"y has {Q.shape[1]} joints; the model was fitted with {self.n_joints_}."
-            )
-        self.forward_model_.partial_fit(Q, X)  # atomic: a failure leaves the model unchanged
-        # the default start of predict searches the latest batch only (O(1) per update)
-        self.X_train_, self.Q_train_ = X, Q
+            self._refresh_expansion()
         return self
+
+    def _refresh_expansion(self) -> None:
+        # The forward model's mean as a kernel expansion, read whenever the model changes
+        # (fit, partial_fit): one kernel evaluation then gives f(q) and df/dq.
+        self._expansion = None
+        try:
+            expansion = kernel_expansion(self.forward_model_)
+            check_supported_kernel(expansion[0])
+        except (TypeError, ValueError):
+            return
+        self._expansion = expansion
 
     def _energy_grad(self, x, v):
         q = (self.q_mean_ + self.q_scale_ * v)[None, :]
+        expansion = getattr(self, "_expansion", None)
+        if expansion is not None:
+            kernel, centres, w, scale, offset, _ = expansion
+            K, G, _ = kernel_derivatives(kernel, q, centres, order=1)
+            f = scale * (K[0] @ w) + offset  # (n_task,)
+            J = (scale[:, None] * (w.T @ G[0]))  # (n_task, n_joints)
+            r = x - f
+            return float(r @ r), -2.0 * (J.T @ r) * self.q_scale_
         f = self.forward_model_.predict(q).reshape(-1)
         g = predict_gradient(self.forward_model_, q)[0]  # (n_joints,) or (n_joints, n_task)
         J = g.reshape(g.shape[0], -1).T  # (n_task, n_joints)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..utils import check_array_arg, check_int_arg
+
 __all__ = ["BarrettWAM", "DHArm", "dh_transform"]
 
 
@@ -56,30 +58,28 @@ class DHArm:
     """
 
     def __init__(self, dh, joint_limits, active_joints: int | None = None):
-        self.dh = np.asarray(dh, dtype=float)
-        self.all_joint_limits = np.asarray(joint_limits, dtype=float)
-        n_links = self.dh.shape[0]
-        if self.dh.ndim != 2 or self.dh.shape[1] != 3:
+        self.dh = check_array_arg(dh, "dh", ndim=2)
+        if self.dh.shape[1] != 3:
             raise ValueError(f"dh must have shape (n_links, 3); got {self.dh.shape}.")
-        if self.all_joint_limits.shape != (n_links, 2):
-            raise ValueError(
-                f"joint_limits must have shape ({n_links}, 2); got {self.all_joint_limits.shape}."
-            )
-        active = n_links if active_joints is None else int(active_joints)
-        if not 1 <= active <= n_links:
-            raise ValueError(f"active_joints must be in 1..{n_links}; got {active_joints}.")
+        n_links = self.dh.shape[0]
+        self.all_joint_limits = check_array_arg(joint_limits, "joint_limits", shape=(n_links, 2))
+        if not np.all(self.all_joint_limits[:, 0] <= self.all_joint_limits[:, 1]):
+            raise ValueError("joint_limits must have lower <= upper in every row.")
+        active = (
+            n_links
+            if active_joints is None
+            else check_int_arg(active_joints, "active_joints", low=1, high=n_links)
+        )
         self.n_links = n_links
         self.n_joints = active
         self.joint_limits = self.all_joint_limits[:active].copy()
 
     def _full(self, q) -> np.ndarray:
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        if q.ndim != 2 or q.shape[1] != self.n_joints:
+        q = np.atleast_2d(check_array_arg(q, "q", ndim=(1, 2)))
+        if q.shape[1] != self.n_joints:
             raise ValueError(
                 f"q must have {self.n_joints} joint angles per row; got shape {q.shape}."
             )
-        if not np.all(np.isfinite(q)):
-            raise ValueError("q contains NaN or infinity.")
         full = np.zeros((q.shape[0], self.n_links))
         full[:, : self.n_joints] = q
         return full

@@ -124,6 +124,13 @@ class LinearTaskAlignment(MultiOutputMixin, RegressorMixin, BaseEstimator):
         else:
             X = validate_data(self, X)
             y = check_array(y, ensure_2d=False, input_name="y")
+        for name, A in (("X", X), ("y", y)):
+            big = float(np.max(np.abs(A))) if A.size else 0.0
+            if big > 1e150:
+                raise ValueError(
+                    f"{name} has entries of magnitude {big:.3g}, above 1e+150, where the "
+                    "covariances would overflow; rescale the data."
+                )
         self._y_1d = y.ndim == 1
         T = y.reshape(y.shape[0], -1).astype(float)
         J = self.n_components

@@ -37,6 +37,7 @@ from ._models import (
     source_arm_spec,
     wam_spec,
 )
+from ._babbling import motor_babbling
 from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
 from ._loop import TaskReference, TrackingLog, joint_jerk, track
 from ._simulation import ArmSimulation, KinematicModel, make_simulation
@@ -63,6 +64,7 @@ __all__ = [
     "arm_spec",
     "joint_jerk",
     "make_simulation",
+    "motor_babbling",
     "source_arm_spec",
     "track",
     "wam_spec",

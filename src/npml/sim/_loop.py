@@ -211,16 +211,20 @@ def track(
     qd_des = np.zeros(n)
     clock = time.perf_counter
     t0 = sim.time
+    q_goal = q_des.copy()
     for k in range(n_ticks):
         t = sim.time - t0
         if k % ik_every == 0:
+            # the target for the end of this IK interval, searched from the last answer;
+            # in between, the joint target moves linearly towards it
             x_d = np.asarray(target(t + dt * ik_every), dtype=float)
             c0 = clock()
-            q_new = ik.solve(x_d, q_des)
+            q_new = ik.solve(x_d, q_goal)
             IKT[k] = clock() - c0
-            q_new = np.clip(q_des + np.clip(q_new - q_des, -max_step, max_step), lo, hi)
-            qd_des = (q_new - q_des) / (dt * ik_every)
-            q_des = q_new
+            q_new = np.clip(q_goal + np.clip(q_new - q_goal, -max_step, max_step), lo, hi)
+            qd_des = (q_new - q_goal) / (dt * ik_every)
+            q_goal = q_new
+        q_des = q_goal - qd_des * dt * (ik_every - 1 - k % ik_every)
         q, qd = sim.q, sim.qd
         tau = controller(q, qd, q_des, qd_des)
         T[k], Xd[k] = t, target(t)
