@@ -26,6 +26,15 @@ __all__ = ["ENVIRONMENTS", "register_environments"]
 #: id -> (entry point, max_episode_steps).  Each family adds its environments here.
 ENVIRONMENTS: dict[str, tuple[str, int | None]] = {}
 
+# The simulated Barrett WAM (report §3; MuJoCo): 100 Hz steps (frame_skip 5 at 2 ms).
+ENVIRONMENTS.update(
+    {
+        "npml/WAMReach-v0": ("npml.envs._wam:WAMReachEnv", 300),
+        "npml/WAMTrack-v0": ("npml.envs._wam:WAMTrackEnv", 800),
+        "npml/WAMBallCircle-v0": ("npml.envs._wam:WAMBallCircleEnv", 2400),
+    }
+)
+
 
 def register_environments() -> None:
     """Register every environment of :data:`ENVIRONMENTS` with gymnasium (idempotent)."""

@@ -247,7 +247,8 @@ class ArmSimulation:
     def step(self, tau, n_steps: int = 1) -> None:
         """Apply joint torques ``tau`` (clipped to the limits) for ``n_steps`` steps."""
         mj, m, d = self._mj, self.model, self.data
-        d.ctrl[:] = tau  # MuJoCo clamps to ctrlrange (ctrllimited)
+        lim = self.torque_limits
+        d.ctrl[:] = np.clip(tau, -lim, lim)  # what the motors can give
         for _ in range(n_steps):
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
