@@ -1,12 +1,15 @@
-"""Benchmark: learned inverse kinematics on the simulated Barrett WAM (report §3.2-3.3).
+"""Benchmark: inverse kinematics of the 7-DoF Barrett WAM, learned models against peers.
 
-Times the fit and the per-target search of JKSE, the structured-output GP and the forward
-GP at the report's data sizes (8456 / 200 / 31 points) against the analytical controller
-(resolved rate with the exact Jacobian) on the same figure eight, and the tracking error of
-each (exact kinematics of the answers).  Medians of ``--repeats`` runs; one process, one
-machine.
+Targets: 100 points of the 15 cm figure eight, each solved from the hand-picked home
+posture (not chained), position only.  Solvers: roboticstoolbox-python's ``ikine_LM`` on a
+``DHRobot`` built from Barrett's DH table (the model-based peer; optional, extra ``peers``),
+npml's damped least squares with the exact model (``analytic_ik``), and the learned models
+of ``npml.robotics`` (JKSE, structured-output GP, FWGP) trained on kinematic babbling
+(uniform postures in a ±0.3 rad box around home; 2000 / 200 / 31 points).  Success: the
+exact kinematics of the answer within 1 mm of the target.  Medians of ``--repeats`` runs of
+the whole target set, solvers interleaved in one process.
 
-Run:  python bench/bench_inverse_kinematics.py [--repeats 5] [--targets 200]
+Run:  python bench/bench_inverse_kinematics.py [--repeats 5]
 Writes bench/results/inverse_kinematics.json.
 """
 
@@ -14,12 +17,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 import warnings
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from _timing import median_time
 from npml.robotics import (
     BarrettWAM,
     ForwardModelIK,
@@ -30,42 +34,66 @@ from npml.robotics import (
 )
 
 OUT = Path(__file__).parent / "results"
+HOME = np.array([0.0, 0.25, 0.0, 2.25, 0.0, -0.8, 0.0])
+
+
+def rtb_solver(wam):
+    try:
+        import roboticstoolbox as rtb
+        from spatialmath import SE3
+    except ImportError:
+        return None
+    links = [rtb.RevoluteDH(alpha=al, a=a, d=d, qlim=lim)
+             for (al, a, d), lim in zip(wam.DH, wam.JOINT_LIMITS, strict=True)]
+    robot = rtb.DHRobot(links, name="WAM")
+    mask = np.array([1, 1, 1, 0, 0, 0], dtype=float)  # position only
+
+    def solve(x):
+        sol = robot.ikine_LM(SE3(*x), q0=HOME, mask=mask, joint_limits=True)
+        return np.asarray(sol.q, dtype=float)
+
+    return solve
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--targets", type=int, default=200)
+    parser.add_argument("--targets", type=int, default=100)
     args = parser.parse_args()
-    warnings.simplefilter("ignore")  # GP optimiser convergence notes on noise-free data
-    wam = BarrettWAM(active_joints=4)
+    warnings.simplefilter("ignore")
+    wam = BarrettWAM()
     X = figure_eight(args.targets)
-    start = analytic_ik(wam, X[:1], np.array([0.0, 0.8, 0.0, 1.6]), n_steps=300)[0]
-    Q_ref, t_ref = median_time(lambda: analytic_ik(wam, X, start), args.repeats)
     rng = np.random.default_rng(0)
-    rows = [{"model": "analytical controller", "points": 0, "fit_s": 0.0,
-             "ms_per_target": 1000 * t_ref / len(X),
-             "rmse_mm": float(1000 * np.sqrt(np.mean(np.sum(
-                 (wam.forward_kinematics(Q_ref) - X) ** 2, 1))))}]
-    setups = [("JKSE", JointKernelSupportIK, 8456, 0.05),
-              ("structured-output GP", StructuredOutputGPIK, 200, 0.05),
-              ("forward GP", ForwardModelIK, 31, 0.10)]
-    for name, cls, n, spread in setups:
-        Qd = Q_ref[rng.integers(0, len(Q_ref), n)] + rng.normal(scale=spread, size=(n, 4))
-        Xd = wam.forward_kinematics(Qd)
-        model, t_fit = median_time(
-            lambda cls=cls, Xd=Xd, Qd=Qd: cls(joint_bounds=wam.joint_limits).fit(Xd, Qd),
-            args.repeats)
-        P, t_track = median_time(lambda m=model: m.predict_trajectory(X, q_start=start),
-                                 args.repeats)
-        err = 1000 * np.linalg.norm(wam.forward_kinematics(P) - X, axis=1)
-        rows.append({"model": name, "points": n, "fit_s": t_fit,
-                     "ms_per_target": 1000 * t_track / len(X),
-                     "rmse_mm": float(np.sqrt(np.mean(err**2)))})
+    Qd = HOME + rng.uniform(-0.3, 0.3, size=(3000, 7))
+    Xd = wam.forward_kinematics(Qd)
+    lim = wam.joint_limits
+    solvers = {"npml damped least squares (exact model)":
+               lambda x: analytic_ik(wam, x[None], HOME, n_steps=200)[0]}
+    peer = rtb_solver(wam)
+    if peer is not None:
+        solvers["roboticstoolbox ikine_LM (exact model)"] = peer
+    for name, model, n in [("JKSE", JointKernelSupportIK(0.5, 0.5, joint_bounds=lim), 2000),
+                           ("structured-output GP", StructuredOutputGPIK(joint_bounds=lim), 200),
+                           ("FWGP", ForwardModelIK(joint_bounds=lim), 31)]:
+        model.fit(Xd[:n], Qd[:n])
+        solvers[f"{name} ({n} babbling points)"] = lambda x, m=model: m.solve(x, HOME)
+    times = {k: [] for k in solvers}
+    answers = {}
+    with threadpool_limits(limits=1):
+        for _ in range(args.repeats):
+            for name, solve in solvers.items():  # interleaved
+                t0 = time.perf_counter()
+                answers[name] = np.array([solve(x) for x in X])
+                times[name].append(time.perf_counter() - t0)
+    rows = []
+    for name in solvers:
+        err = 1000 * np.linalg.norm(wam.forward_kinematics(answers[name]) - X, axis=1)
+        rows.append({"solver": name, "ms_per_solve": 1000 * float(np.median(times[name])) / len(X),
+                     "success_rate": float(np.mean(err < 1.0)),
+                     "median_error_mm": float(np.median(err)), "max_error_mm": float(err.max())})
     for r in rows:
-        print(f"{r['model']:24s} {r['points']:5d} points  fit {r['fit_s']:7.3f} s  "
-              f"{r['ms_per_target']:7.3f} ms/target  RMSE {r['rmse_mm']:.3g} mm "
-              f"({r['ms_per_target'] / rows[0]['ms_per_target']:.1f}x the analytical cost)")
+        print(f"{r['solver']:42s} {r['ms_per_solve']:8.3f} ms/solve  success {r['success_rate']:.2f}"
+              f"  median error {r['median_error_mm']:.3g} mm  max {r['max_error_mm']:.3g} mm")
     OUT.mkdir(exist_ok=True)
     (OUT / "inverse_kinematics.json").write_text(json.dumps(
         {"benchmark": "inverse_kinematics", "repeats": args.repeats, "rows": rows}, indent=1))

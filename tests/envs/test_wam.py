@@ -6,8 +6,9 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 pytest.importorskip("npml.sim")  # before mujoco's first import: npml.sim picks EGL headless
 
-import npml.envs  # noqa: E402, F401
 from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import npml.envs  # noqa: E402, F401
 from npml.envs._wam import render_available  # noqa: E402
 
 IDS = ["npml/WAMReach-v0", "npml/WAMTrack-v0", "npml/WAMBallCircle-v0"]
@@ -51,7 +52,7 @@ def test_zero_action_holds_the_arm_against_gravity():
 def test_reach_reward_is_the_negative_distance_to_the_target():
     env = gym.make("npml/WAMReach-v0", torque_penalty=0.0)
     obs, info = env.reset(seed=1)
-    obs, reward, *_ , info = env.step(np.zeros(7, dtype=np.float32))
+    obs, reward, *_, info = env.step(np.zeros(7, dtype=np.float32))
     ee, target = obs[14:17], obs[17:20]
     assert reward == pytest.approx(-np.linalg.norm(ee - target))
     assert info["distance"] == pytest.approx(-reward)

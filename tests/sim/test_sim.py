@@ -35,8 +35,9 @@ def test_wam_kinematics_match_the_dh_oracle(wam_model):
     wam = BarrettWAM()
     rng = np.random.default_rng(0)
     Q = rng.uniform(wam.joint_limits[:, 0], wam.joint_limits[:, 1], size=(40, 7))
-    np.testing.assert_allclose(wam_model.forward_kinematics(Q), wam.forward_kinematics(Q),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        wam_model.forward_kinematics(Q), wam.forward_kinematics(Q), atol=1e-12
+    )
     for q in Q[:10]:
         np.testing.assert_allclose(wam_model.jacobian(q), wam.jacobian(q)[0], atol=1e-12)
 
@@ -48,8 +49,7 @@ def test_simulation_readings_are_fresh_after_a_step():
     wam = BarrettWAM()
     for _ in range(50):
         sim.step(np.full(7, 5.0))
-        np.testing.assert_allclose(sim.ee_position(), wam.forward_kinematics(sim.q)[0],
-                                   atol=1e-12)
+        np.testing.assert_allclose(sim.ee_position(), wam.forward_kinematics(sim.q)[0], atol=1e-12)
         np.testing.assert_allclose(sim.ee_jacobian(), wam.jacobian(sim.q)[0], atol=1e-12)
 
 
@@ -64,8 +64,7 @@ def test_source_arm_kinematics_match_its_dh_table():
 def test_wam_model_carries_the_published_masses_limits_and_torques():
     m = wam_spec().compile()
     # SimuRLacra's per-link masses (kg)
-    masses = [10.76768767, 3.87493756, 1.80228141, 2.40016804, 0.12376019, 0.41797364,
-              0.06864753]
+    masses = [10.76768767, 3.87493756, 1.80228141, 2.40016804, 0.12376019, 0.41797364, 0.06864753]
     np.testing.assert_allclose(m.body_mass[1:], masses, rtol=1e-12)
     np.testing.assert_allclose(m.actuator_ctrlrange[:, 1], WAM_TORQUE_LIMITS)
     np.testing.assert_allclose(m.jnt_range, BarrettWAM.JOINT_LIMITS)
@@ -79,9 +78,14 @@ def test_wam_model_carries_the_published_masses_limits_and_torques():
 def test_inverse_dynamics_against_mujocos_forward_dynamics():
     import mujoco
 
-    spec = arm_spec(sim_pkg.WAM_DH, BarrettWAM.JOINT_LIMITS,
-                    np.full(7, 1e4), inertials=sim_pkg.WAM_INERTIALS, damping=0.3,
-                    armature=0.01)
+    spec = arm_spec(
+        sim_pkg.WAM_DH,
+        BarrettWAM.JOINT_LIMITS,
+        np.full(7, 1e4),
+        inertials=sim_pkg.WAM_INERTIALS,
+        damping=0.3,
+        armature=0.01,
+    )
     m = spec.compile()
     km = KinematicModel(m)
     d = mujoco.MjData(m)
@@ -100,14 +104,15 @@ def test_ball_on_a_string_swings_with_the_pendulum_period(kind, wam_model):
     sim.reset(HOME)
     # hold the arm still and give the ball a small sideways push
     adr = sim.model.jnt_dofadr[7]
-    sim.data.qvel[adr + (0 if kind == "tendon" else 0)] = 0.05
+    sim.data.qvel[adr] = 0.05
     ctrl = ComputedTorqueController(wam_model)
     xs, ts = [], []
     for _ in range(2500):
         sim.step(ctrl(sim.q, sim.qd, HOME, np.zeros(7)))
         rel = sim.ball_position() - sim.ee_position()
-        xs.append(rel[0] if kind == "tendon" else np.linalg.norm(rel[:2]) * np.sign(
-            rel[0] + rel[1]))
+        xs.append(
+            rel[0] if kind == "tendon" else np.linalg.norm(rel[:2]) * np.sign(rel[0] + rel[1])
+        )
         ts.append(sim.time)
         assert sim.string_length() <= 0.20 + 1e-3  # never longer than the string
     xs, ts = np.array(xs), np.array(ts)
@@ -134,12 +139,15 @@ def test_string_goes_slack_when_the_ball_is_thrown_up():
 def test_reference_matches_the_sampled_curves():
     n = 50
     t = np.arange(n) * 4.0 / n
-    np.testing.assert_allclose(TaskReference("figure_eight", period=4.0).position(t),
-                               figure_eight(n), atol=1e-12)
-    np.testing.assert_allclose(TaskReference("circle", period=4.0).position(t), circle(n),
-                               atol=1e-12)
-    np.testing.assert_allclose(TaskReference("trefoil", period=4.0).position(t),
-                               trefoil_knot(n), atol=1e-12)
+    np.testing.assert_allclose(
+        TaskReference("figure_eight", period=4.0).position(t), figure_eight(n), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        TaskReference("circle", period=4.0).position(t), circle(n), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        TaskReference("trefoil", period=4.0).position(t), trefoil_knot(n), atol=1e-12
+    )
     ref = TaskReference("trefoil", period=2.0)
     h = 1e-6
     fd = (ref.position(0.3 + h) - ref.position(0.3 - h)) / (2 * h)
@@ -165,15 +173,22 @@ def test_analytical_controller_tracks_the_figure_eight(controller, wam_model):
 def test_babbling_moves_every_joint_inside_the_box(wam_model):
     sim = make_simulation()
     sim.reset(HOME)
-    X, Q = motor_babbling(sim, ComputedTorqueController(wam_model), 5.0,
-                          rng=np.random.default_rng(0), spread=0.3, mode="targets")
+    X, Q = motor_babbling(
+        sim,
+        ComputedTorqueController(wam_model),
+        5.0,
+        rng=np.random.default_rng(0),
+        spread=0.3,
+        mode="targets",
+    )
     assert X.shape == (500, 3) and Q.shape == (500, 7)
     assert np.all(Q.std(0) > 0.03)
     assert np.all(np.abs(Q - HOME) < 0.3 + 0.05)
     np.testing.assert_allclose(X, BarrettWAM().forward_kinematics(Q), atol=1e-12)
     sim.reset(HOME)
-    _, Qw = motor_babbling(sim, PDController(wam_model), 2.0, rng=np.random.default_rng(0),
-                           mode="walk")
+    _, Qw = motor_babbling(
+        sim, PDController(wam_model), 2.0, rng=np.random.default_rng(0), mode="walk"
+    )
     assert np.all(np.ptp(Qw, axis=0) > 0.01)
 
 

@@ -20,6 +20,8 @@ be made (headless: EGL); elsewhere ``render`` raises a ``RuntimeError`` that say
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -65,13 +67,13 @@ def render_available() -> bool:
         m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
         with mujoco.Renderer(m, 16, 16):
             pass
-    except Exception:  # noqa: BLE001 - any failure means "no renderer here"
+    except Exception:
         return False
     return True
 
 
 class _WAMEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -97,7 +99,7 @@ class _WAMEnv(gym.Env):
         self.sim = ArmSimulation(wam_spec(ball=ball).compile())
         self.arm = KinematicModel(wam_spec().compile())
         self.dt = self.sim.dt * self.frame_skip
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         n = self.sim.n_joints
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         size = self._obs_size()
@@ -167,7 +169,7 @@ class _WAMEnv(gym.Env):
                 if problem is not None:
                     raise RuntimeError(problem)
                 self._renderer = mujoco.Renderer(self.sim.model, self.height, self.width)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 raise RuntimeError(
                     "rgb_array rendering needs an OpenGL context, and none could be made here "
                     f"({type(exc).__name__}: {exc}). Headless Linux: install Mesa's EGL "

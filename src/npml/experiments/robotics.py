@@ -1,11 +1,14 @@
-"""Report reproduction, section ``robotics``: learned inverse kinematics for tracking (§3.2-3.3).
+"""Report reproduction, section ``robotics``: learned tracking control on a simulated WAM (§3).
 
-The simulated arm is the Barrett WAM of :class:`npml.robotics.BarrettWAM` (Barrett's DH
-parameters), moving joints 1-4 with the wrist held still, as in the WAM data sets of §4.
-Training data are "motor babbling" around the task: postures drawn around those that the
-analytical controller uses along the figure eight (Gaussian perturbations of the joints),
-with the positions the exact kinematics gives.  The report does not say how its data were
-collected; this choice is ours and is stated on the page.
+The arm is the dynamic 7-DoF Barrett WAM of :mod:`npml.sim` (MuJoCo; Barrett's DH
+kinematics, SimuRLacra's inertias, Barrett's torque limits), controlled at 500 Hz: every
+2 ms tick an inverse model turns the task-space target into a joint target (searched from
+the previous one, eq. 12) and a computed-torque controller turns that into motor torques.
+Training data come from **motor babbling** (random joint targets inside a box around a
+hand-picked home posture, all 7 joints, executed by the simulated arm and recorded as
+measured): nothing the learned models see comes from the analytical solution, so they must
+resolve the arm's redundancy themselves.  The analytical controller (damped least squares
+with the simulator's Jacobian) is the baseline.
 """
 
 from __future__ import annotations
@@ -25,255 +28,493 @@ from ..robotics import (
 )
 from ._registry import Comparison, Context, Result, Table, experiment
 
-_Q_REST = np.array([0.0, 0.8, 0.0, 1.6])
-#: Babbling spread (rad) of each model's training postures.
-_SPREAD = {"FWGP": 0.10, "SOGP": 0.05, "JKSE": 0.05}
+#: Hand-picked home posture (flange near (0.456, 0, 0.30) m), the centre of the babbling.
+HOME = np.array([0.0, 0.25, 0.0, 2.25, 0.0, -0.8, 0.0])
+#: Half-width (rad) of the babbling box around HOME, every joint.
+BABBLE_SPREAD = 0.3
+#: The report's training-set sizes (§3.3) and ours where they differ.
+REPORT_SIZES = {"JKSE": 8456, "SOGP": 200, "FWGP": 31}
+_NAMES = {
+    "analytic": "analytical controller (damped least squares, simulator Jacobian)",
+    "JKSE": "joint kernel support estimation (one-class SVM)",
+    "SOGP": "structured-output GP",
+    "FWGP": "forward GP",
+    "FWGP-200": "forward GP, 200 points (ours)",
+}
+#: Each model's inverse-kinematics rate: a search per tick where it fits, else every k ticks
+#: (the joint target is interpolated in between).
+_IK_EVERY = {"analytic": 1, "FWGP": 1, "FWGP-200": 1, "JKSE": 10, "SOGP": 10}
 
 
-def _reference(n_points: int):
-    wam = BarrettWAM(active_joints=4)
-    X = figure_eight(n_points)
-    start = analytic_ik(wam, X[:1], _Q_REST, n_steps=300)[0]
-    return wam, X, analytic_ik(wam, X, start)
+def _sim_parts(ball=None):
+    from ..sim import ComputedTorqueController, KinematicModel, make_simulation, wam_spec
+
+    model = KinematicModel(wam_spec().compile())
+    return make_simulation(ball=ball), model, ComputedTorqueController(model)
 
 
-def _babble(wam, Q, n, spread, rng):
-    Qd = Q[rng.integers(0, len(Q), n)] + rng.normal(scale=spread, size=(n, Q.shape[1]))
-    Qd = np.clip(Qd, wam.joint_limits[:, 0], wam.joint_limits[:, 1])
-    return wam.forward_kinematics(Qd), Qd
+def _babble(ctx: Context, seconds: float, stream: str):
+    from ..sim import motor_babbling
+
+    sim, _, ctrl = _sim_parts()
+    sim.reset(HOME)
+    return motor_babbling(
+        sim, ctrl, seconds, rng=ctx.rng(stream), spread=BABBLE_SPREAD, mode="targets", hold=0.5
+    )
 
 
-def _errors_mm(wam, P, X):
-    return 1000.0 * np.linalg.norm(wam.forward_kinematics(P) - X, axis=1)
+def _forward_gp():
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+    from sklearn.gaussian_process.kernels import ConstantKernel as C
+
+    kernel = C(0.1, (1e-4, 1e2)) * RBF(np.ones(7), (1e-2, 1e2)) + WhiteKernel(1e-6, (1e-8, 1e-2))
+    return GaussianProcessRegressor(kernel, normalize_y=True, random_state=0)
 
 
+def _path_summary(log, start: float) -> dict:
+    s = log.summary(start=start)
+    s["path"] = log.ee[log.t >= start][::10]
+    return s
+
+
+# ---------------------------------------------------------------------------------------
+# Figure 2: the three learned inverse models in the 500 Hz loop
+# ---------------------------------------------------------------------------------------
 @experiment(
     "robotics",
     "fig2-figure-eight",
-    title="Tracking the figure eight with learned inverse kinematics (JKSE, SOGP, FWGP)",
+    title="Tracking the figure eight in the 500 Hz loop with learned inverse kinematics "
+    "(JKSE, SOGP, FWGP)",
     reproduces="Report §3.2-3.3, eqs. (12)-(16), Figure 2: the three energy-based inverse "
-    "models on the simulated Barrett WAM, with the report's data sizes (JKSE 8456 points, "
-    "structured-output GP 200, forward GP 31), against the analytical controller.",
+    "models drive the simulated 7-DoF Barrett WAM through a computed-torque controller at "
+    "500 Hz along a 15 cm figure eight, trained on motor babbling, with the report's data "
+    "sizes (JKSE 8456 points, structured-output GP 200, forward GP 31), against the "
+    "analytical controller.",
 )
-def figure_two(ctx: Context) -> Result:
+def figure_two(ctx: Context) -> dict:
+    from ..sim import DampedLeastSquaresIK, LearnedIK, TaskReference, track
+
+    period = 4.0
+    n_rev = 1
+    sizes = dict(REPORT_SIZES)
+    if ctx.quick:
+        sizes["JKSE"] = 1000
+    sizes["FWGP-200"] = 200
+    X, Q = _babble(ctx, 15.0 if ctx.quick else 90.0, "babbling")
+    babble_step = float(np.abs(np.diff(Q, axis=0)).max())
+    rng = ctx.rng("subsets")
+    limits = BarrettWAM().joint_limits
+    models = {
+        # widths chosen on babbling data from {0.5, 2, 8} (JKSE gamma) and {0.3, 0.5, 1}
+        # (SOGP length scale): the report gives none
+        "JKSE": JointKernelSupportIK(gamma=0.5, nu=0.5, joint_bounds=limits),
+        "SOGP": StructuredOutputGPIK(length_scale=1.0, joint_bounds=limits),
+        "FWGP": ForwardModelIK(joint_bounds=limits),
+        # the default forward GP without optimiser restarts (time budget)
+        "FWGP-200": ForwardModelIK(_forward_gp(), joint_bounds=limits),
+    }
+    ref = TaskReference("figure_eight", period=period)
+    duration = period * n_rev + 0.5
+    results, fit_s = {}, {}
+    sim, kin, ctrl = _sim_parts()
+    # every run starts at rest at HOME; the first 0.5 s (reaching the curve) is not scored
+    runs = [("analytic", DampedLeastSquaresIK(kin))] + [(k, None) for k in models]
+    for key, ik in ctx.progress(runs, "figure-eight tracking"):
+        if ik is None:
+            idx = rng.choice(len(X), size=min(sizes[key], len(X)), replace=False)
+            t0 = time.perf_counter()
+            models[key].fit(X[idx], Q[idx])
+            fit_s[key] = time.perf_counter() - t0
+            ik = LearnedIK(models[key], max_iter=20)
+        sim.reset(HOME)
+        log = track(
+            sim, ik, ctrl, lambda t: ref.position(t - 0.5), duration, ik_every=_IK_EVERY[key]
+        )
+        results[key] = _path_summary(log, 0.5)
+        results[key]["ik_rate_hz"] = 500.0 / _IK_EVERY[key]
+    return {
+        "results": results,
+        "fit_s": fit_s,
+        "sizes": sizes,
+        "n_babbling": len(X),
+        "babbling_seconds": len(X) / 100.0,
+        "babble_max_joint_step": babble_step,
+        "desired": ref.position(np.linspace(0, period, 200, endpoint=False)),
+        "period": period,
+        "n_revolutions": n_rev,
+    }
+
+
+@figure_two.render
+def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
 
-    wam, X, Q_ref = _reference(100 if ctx.quick else 200)
-    rng = ctx.rng(30)
-    sizes = {"JKSE": 2000 if ctx.quick else 8456, "SOGP": 200, "FWGP": 31}
-    models = {
-        "JKSE": JointKernelSupportIK(joint_bounds=wam.joint_limits),
-        "SOGP": StructuredOutputGPIK(joint_bounds=wam.joint_limits),
-        "FWGP": ForwardModelIK(joint_bounds=wam.joint_limits),
-    }
-    names = {
-        "JKSE": "joint kernel support estimation (one-class SVM)",
-        "SOGP": "structured-output GP",
-        "FWGP": "forward GP",
-    }
-    err_ref = _errors_mm(wam, Q_ref, X)
-    rows = [
-        [
-            "analytical controller (exact model)",
-            "-",
-            float(np.sqrt(np.mean(err_ref**2))),
-            float(err_ref.max()),
-            float(np.abs(np.diff(Q_ref, axis=0)).max()),
-            0.0,
-            0.0,
-            0.0,
-        ]
-    ]
-    paths, rmse, deviation = {}, {}, {}
-    for key in ctx.progress(list(models), "figure-eight tracking"):
-        Xd, Qd = _babble(wam, Q_ref, sizes[key], _SPREAD[key], rng)
-        t0 = time.perf_counter()
-        models[key].fit(Xd, Qd)
-        t_fit = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        P = models[key].predict_trajectory(X, q_start=Q_ref[0])
-        t_track = time.perf_counter() - t0
-        err = _errors_mm(wam, P, X)
-        rmse[key] = float(np.sqrt(np.mean(err**2)))
-        paths[key] = wam.forward_kinematics(P)
-        deviation[key] = float(np.abs(P - Q_ref).max())
-        rows.append(
-            [
-                names[key] + f" ({key})",
-                sizes[key],
-                rmse[key],
-                float(err.max()),
-                float(np.abs(np.diff(P, axis=0)).max()),
-                deviation[key],
-                t_fit,
-                1000 * t_track / len(X),
-            ]
-        )
+    R = m["results"]
+    keys = ["analytic", "JKSE", "SOGP", "FWGP", "FWGP-200"]
     fig, axes = plt.subplots(
-        1, 3, figsize=(13, 3.4), sharex=True, sharey=True, layout="constrained"
+        1, 4, figsize=(15, 3.6), sharex=True, sharey=True, layout="constrained"
     )
-    for ax, key in zip(axes, ["JKSE", "SOGP", "FWGP"], strict=True):
-        ax.plot(X[:, 1] * 100, X[:, 2] * 100, "k--", lw=1, label="desired")
-        ax.plot(
-            paths[key][:, 1] * 100,
-            paths[key][:, 2] * 100,
-            color="tab:blue",
-            lw=1.4,
-            label=f"{key}, {sizes[key]} points",
-        )
-        ax.set_title(f"{key}: RMSE {rmse[key]:.2f} mm")
+    X8 = np.asarray(m["desired"])
+    for ax, key in zip(axes, ["JKSE", "SOGP", "FWGP", "analytic"], strict=True):
+        P = np.asarray(R[key]["path"])
+        ax.plot(X8[:, 1] * 100, X8[:, 2] * 100, "k--", lw=1, label="desired")
+        ax.plot(P[:, 1] * 100, P[:, 2] * 100, color="tab:blue", lw=1.2, label="flange")
+        n = m["sizes"].get(key, 0)
+        label = f"{key} ({n} points)" if key != "analytic" else "analytical controller"
+        ax.set_title(f"{label}\nRMS {R[key]['rms_mm']:.2f} mm", fontsize=9)
         ax.set_xlabel("y (cm)")
         ax.set_aspect("equal")
-        ax.legend(fontsize=8, loc="upper right")
     axes[0].set_ylabel("z (cm)")
-    fig.suptitle("Figure 2: figure eight (15 cm) tracked by the simulated WAM's end effector")
-    best = min(rmse, key=rmse.get)
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle("Figure 2: 15 cm figure eight, simulated WAM at 500 Hz (flange path)")
+    rows = []
+    for key in keys:
+        r = R[key]
+        n = m["sizes"].get(key, "-")
+        per_tick = r["ik_ms_median"] * 500.0 / r["ik_rate_hz"] / 1.0
+        rows.append(
+            [
+                _NAMES[key],
+                REPORT_SIZES.get(key, "-") if key != "FWGP-200" else "-",
+                n,
+                r["rms_mm"],
+                r["max_mm"],
+                r["jerk_rms"],
+                r["max_joint_step_rad"],
+                r["ik_rate_hz"],
+                r["ik_ms_median"],
+                r["ik_ms_p99"],
+                "yes" if r["ik_ms_median"] < 2.0 else "no",
+            ]
+        )
+        del per_tick
+    learned = {k: R[k]["rms_mm"] for k in ("JKSE", "SOGP", "FWGP")}
+    best = min(learned, key=learned.get)
+    fw, an = R["FWGP"]["rms_mm"], R["analytic"]["rms_mm"]
+    slow = [k for k in ("JKSE", "SOGP", "FWGP", "FWGP-200") if R[k]["ik_ms_median"] >= 2.0]
     return Result(
         summary=(
-            f"Tracking a 15 cm figure eight, the forward GP trained on 31 points reaches an "
-            f"RMSE of {rmse['FWGP']:.2f} mm, against {rmse['JKSE']:.2f} mm for JKSE "
-            f"({sizes['JKSE']} points) and {rmse['SOGP']:.2f} mm for the structured-output GP "
-            f"(200 points); the analytical controller's error is "
-            f"{rows[0][2]:.1e} mm. Started from the current posture (eq. 12), no model "
-            f"leaves the analytical controller's branch of postures by more than "
-            f"{max(deviation.values()):.2f} rad in any joint."
+            f"On {m['n_babbling']} motor-babbling samples ({m['babbling_seconds']:.0f} s at "
+            f"100 Hz, all 7 joints, no analytical solution), tracking a 15 cm figure eight "
+            f"with the simulated WAM at 500 Hz: the forward GP (31 points) reaches "
+            f"{fw:.2f} mm RMS, JKSE ({m['sizes']['JKSE']} points) "
+            f"{R['JKSE']['rms_mm']:.1f} mm, the structured-output GP (200) "
+            f"{R['SOGP']['rms_mm']:.1f} mm; the analytical controller {an:.2f} mm, and the "
+            f"forward GP with 200 points {R['FWGP-200']['rms_mm']:.2f} mm. "
+            + (
+                "Median searches too slow for the 2 ms tick: " + ", ".join(slow) + "."
+                if slow
+                else "Every model's median search fits the 2 ms tick (the 99th percentiles "
+                "do not all: see the table)."
+            )
         ),
         figures={"figure_eight": fig},
         tables=[
             Table(
-                "Task-space error along the figure eight (exact kinematics of the answers); "
-                "largest joint step between consecutive targets",
+                "Flange error along the figure eight in the simulated loop (500 Hz physics "
+                "and control, computed torque; first 0.5 s not scored)",
                 [
-                    "model",
-                    "training points",
-                    "RMSE (mm)",
-                    "max error (mm)",
-                    "max joint step (rad)",
-                    "max deviation from the analytical postures (rad)",
-                    "fit (s)",
-                    "search per target (ms)",
+                    "inverse model",
+                    "report points",
+                    "our points",
+                    "RMS (mm)",
+                    "max (mm)",
+                    "joint jerk RMS (rad/s³)",
+                    "largest joint-target step per tick (rad)",
+                    "IK rate (Hz)",
+                    "search median (ms)",
+                    "search p99 (ms)",
+                    "search fits 2 ms",
                 ],
                 rows,
-                note="Training postures: the analytical controller's postures along the figure "
-                "eight plus Gaussian noise of "
-                + ", ".join(f"{k} {v} rad" for k, v in _SPREAD.items())
-                + " (our choice: the report does not describe its data collection).",
+                note=f"Training data: motor babbling, random joint targets every 0.5 s in a "
+                f"box of ±{BABBLE_SPREAD} rad around a hand-picked home posture (largest "
+                f"recorded joint step between samples {m['babble_max_joint_step']:.3f} rad), "
+                "random subsets of the sizes shown. JKSE and the structured-output GP search "
+                "at 50 Hz (the joint target is interpolated at 500 Hz) because their searches "
+                "take longer than a tick. Times on a shared 2-core machine, single-threaded.",
             )
         ],
         comparisons=[
-            Comparison(
-                "which model tracks best",
+            Comparison.judged(
+                "which learned model tracks best",
                 "FWGP slightly better than JKSE and SOGP, near the analytical controller's "
                 "precision, with far fewer points (8456 / 200 / 31)",
-                f"best: {best}; RMSE FWGP {rmse['FWGP']:.2f} mm, JKSE {rmse['JKSE']:.2f} mm, "
-                f"SOGP {rmse['SOGP']:.2f} mm",
+                f"best: {best}; RMS FWGP {fw:.2f} mm, JKSE {R['JKSE']['rms_mm']:.1f} mm, "
+                f"SOGP {R['SOGP']['rms_mm']:.1f} mm; analytical {an:.2f} mm",
                 best == "FWGP",
-                "The report shows the tracked curves (Figure 2) without error figures; ours "
-                "are measured with the exact kinematics of each model's answers. The ranking "
-                "agrees; the gap is larger than 'slightly' here: the joint-density models "
-                "(JKSE, structured-output GP) answer with a weighted compromise of nearby "
-                "training postures, while the forward GP inverts a smooth, accurate model.",
-            )
+                if_agrees="The ranking agrees. On babbling data the gap is far larger than "
+                "'slightly': the joint-density models answer with a weighted compromise of "
+                "nearby training postures in a 10-D space, while the forward GP inverts a "
+                "smooth model of the kinematics.",
+                if_differs="The ranking differs from the report's on babbling data.",
+            ),
+            Comparison.judged(
+                "forward GP near the analytical controller",
+                "FWGP 'ultimately will lead to the precision of the analytical controller'",
+                f"FWGP 31 points {fw:.2f} mm, 200 points {R['FWGP-200']['rms_mm']:.2f} mm; "
+                f"analytical {an:.2f} mm",
+                R["FWGP-200"]["rms_mm"] < 2 * an + 0.5,
+                if_agrees="With more points the forward GP comes within a factor of two "
+                "(plus half a millimetre) of the analytical controller in the same loop.",
+                if_differs="Even with 200 points the forward GP stays well above the "
+                "analytical controller's error in the loop.",
+            ),
         ],
-        metrics={
-            "rmse_mm": rmse,
-            "analytic_rmse_mm": rows[0][2],
-            "sizes": sizes,
-            "max_joint_deviation_rad": deviation,
-            "rows": rows,
-        },
     )
+
+
+# ---------------------------------------------------------------------------------------
+# Figure 3: the ball on a 20 cm string, forward GP learned on line
+# ---------------------------------------------------------------------------------------
+#: The circle the ball follows: horizontal, radius 10 cm (20 cm across), 20 cm below the
+#: flange's home height.
+BALL_CIRCLE = {"centre": (0.45, 0.0, 0.10), "radius": 0.10}
+#: One hyperparameter setting for both speeds (the report: "the same parameter setting").
+BALL_GP = {"signal_var": 0.01, "length_scale": 1.0, "alpha": 1e-5, "capacity": 30, "tol": 1e-3}
+
+
+def _ball_run(ctx: Context, period: float, duration: float, stream: str) -> dict:
+    from sklearn.gaussian_process.kernels import RBF
+    from sklearn.gaussian_process.kernels import ConstantKernel as C
+
+    from ..sim import TaskReference, motor_babbling, track
+
+    sim, _, ctrl = _sim_parts(ball="tendon")
+    sim.reset(HOME)
+    # a short, gentle babbling seeds the model (2 s; slow targets do not set the ball
+    # swinging), then the model learns on line while the ball is tracked
+    Xb, Qb = motor_babbling(sim, ctrl, 2.0, rng=ctx.rng(stream), spread=0.1, hold=1.0, point="ball")
+    g = BALL_GP
+    gp = SparseOnlineGPRegressor(
+        C(g["signal_var"], "fixed") * RBF(g["length_scale"], "fixed"),
+        alpha=g["alpha"],
+        capacity=g["capacity"],
+        tol=g["tol"],
+    )
+    model = ForwardModelIK(gp, joint_bounds=sim.joint_limits)
+    model.partial_fit(Xb, Qb)
+    ref = TaskReference(
+        "circle", period=period, centre=BALL_CIRCLE["centre"], size=BALL_CIRCLE["radius"]
+    )
+    basis, fit_times = [], []
+    learn_every = 5  # 100 Hz updates
+
+    def on_tick(k, s, q_des):
+        if k % learn_every == 0:
+            t0 = time.perf_counter()
+            model.partial_fit(s.ball_position()[None], s.q[None])
+            fit_times.append(time.perf_counter() - t0)
+        if k % 250 == 0:
+            basis.append(model.forward_model_.n_basis_)
+
+    class _IK:
+        def solve(self, x, q):
+            return model.solve(x, q, max_iter=5)
+
+    log = track(
+        sim, _IK(), ctrl, ref.position, duration, ik_every=5, on_tick=on_tick, max_joint_speed=0.4
+    )
+    eb, ee_r = (
+        log.errors_mm("ball"),
+        1000 * np.linalg.norm(log.ee[:, :2] - np.asarray(BALL_CIRCLE["centre"][:2]), axis=1),
+    )
+    sec = round(1 / sim.dt)
+    per_s = np.sqrt(np.mean(eb[: len(eb) // sec * sec].reshape(-1, sec) ** 2, axis=1))
+    final = slice(len(eb) - min(len(eb), int(period * sec)) if period < duration else 0, None)
+    # the error has settled when the per-second RMS stays within 25% of its final level
+    level = float(np.sqrt(np.mean(eb[final] ** 2)))
+    above = np.nonzero(per_s > 1.25 * max(level, 1.0))[0]
+    settle = float(above[-1] + 1) if above.size else 0.0
+    image = _render_still(sim)
+    ee_err = 1000 * np.linalg.norm(log.ee[final][:, :2] - log.x_des[final][:, :2], axis=1)
+    return {
+        "period": period,
+        "duration": duration,
+        "rms_ball_final_mm": level,
+        "rms_ee_final_xy_mm": float(np.sqrt(np.mean(ee_err**2))),
+        "ee_radius_final_mm": float(np.mean(ee_r[final])),
+        "settle_s": settle,
+        "settled": bool(settle < duration - period),
+        "per_second_rms_mm": per_s,
+        "basis": np.array(basis),
+        "n_basis_final": int(model.forward_model_.n_basis_),
+        "partial_fit_ms": float(1000 * np.median(fit_times)),
+        "ik_ms_median": float(1000 * np.median(log.ik_time)),
+        "ball_path": log.ball[final][::10],
+        "ee_path": log.ee[final][::10],
+        "max_string_mm": float(1000 * np.max(np.linalg.norm(log.ball - log.ee, axis=1))),
+        "image": image,
+    }
+
+
+def _render_still(sim):
+    from ..envs._wam import _camera, render_available
+
+    if not render_available():
+        return None
+    import mujoco
+
+    with mujoco.Renderer(sim.model, 240, 320) as r:
+        r.update_scene(sim.data, camera=_camera())
+        return r.render()
 
 
 @experiment(
     "robotics",
-    "online-fwgp",
-    title="On-line forward GP: tracking error while the model learns from babbling",
-    reproduces="Report §3.3-3.4 (the forward model learned on line with the sparse on-line "
-    "GP, 'from 20 seconds to four minutes' of interaction, 13-25 basis points): tracking "
-    "RMSE against the number of babbling samples streamed into a SparseOnlineGPRegressor.",
+    "fig3-ball-circle",
+    title="Figure 3: a ball on a 20 cm string moved along a horizontal circle by an on-line "
+    "forward GP",
+    reproduces="Report §3.3, Figure 3 (after Bócsi, Hennig, Csató & Peters, ICRA 2012): the "
+    "simulated WAM carries a ball on a 20 cm string; a sparse on-line GP forward model from "
+    "the joints to the ball, learned while tracking and inverted locally from the current "
+    "posture, moves the ball on a horizontal 20 cm circle, slowly (24 s per revolution) and "
+    "fast (0.62 s).",
 )
-def online_fwgp(ctx: Context) -> Result:
-    import matplotlib.pyplot as plt
-    from sklearn.gaussian_process.kernels import RBF
+def figure_three(ctx: Context) -> dict:
+    slow_s, fast_s = (8.0, 4.0) if ctx.quick else (48.0, 30.0)
+    runs = {}
+    for name, period, dur in ctx.progress(
+        [("slow", 24.0, slow_s), ("fast", 0.62, fast_s)], "ball on a string"
+    ):
+        runs[name] = _ball_run(ctx, period, dur, name)
+    return {"runs": runs, "gp": BALL_GP, "circle": BALL_CIRCLE}
 
-    wam, X, Q_ref = _reference(60 if ctx.quick else 120)
-    rng = ctx.rng(31)
-    # 100 Hz babbling: a random walk in joint space around the task
-    n_total = 600 if ctx.quick else 3000
-    checkpoints = (
-        [10, 25, 50, 100, 200, 400, 600]
-        if ctx.quick
-        else [10, 25, 50, 100, 200, 400, 800, 1600, 3000]
+
+@figure_three.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    runs = m["runs"]
+    c = np.asarray(m["circle"]["centre"])
+    r0 = m["circle"]["radius"]
+    th = np.linspace(0, 2 * np.pi, 200)
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), layout="constrained")
+    for ax, name in zip(axes[:2], ["slow", "fast"], strict=True):
+        run = runs[name]
+        ax.plot(
+            (c[0] + r0 * np.cos(th)) * 100,
+            (c[1] + r0 * np.sin(th)) * 100,
+            "k--",
+            lw=1,
+            label="desired circle",
+        )
+        B, E = np.asarray(run["ball_path"]), np.asarray(run["ee_path"])
+        ax.plot(B[:, 0] * 100, B[:, 1] * 100, color="tab:orange", lw=1, label="ball")
+        ax.plot(E[:, 0] * 100, E[:, 1] * 100, color="tab:blue", lw=1, label="end effector")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (cm)")
+        ax.set_ylabel("y (cm)")
+        ax.set_title(f"{name}: {run['period']} s per revolution (last revolution)", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
+    for name, color in (("slow", "tab:green"), ("fast", "tab:red")):
+        run = runs[name]
+        e = np.asarray(run["per_second_rms_mm"])
+        axes[2].semilogy(np.arange(len(e)) + 0.5, e, color=color, label=name)
+        b = np.asarray(run["basis"])
+        axes[3].plot(np.arange(len(b)) * 0.5, b, color=color, label=name)
+    axes[2].set_xlabel("interaction time (s)")
+    axes[2].set_ylabel("ball error, RMS per second (mm)")
+    axes[2].legend(fontsize=8)
+    axes[3].set_xlabel("interaction time (s)")
+    axes[3].set_ylabel("basis vectors")
+    axes[3].legend(fontsize=8)
+    figures = {"ball_circle": fig}
+    still = runs["slow"]["image"]
+    if still is not None:
+        f2, ax2 = plt.subplots(figsize=(4.5, 3.4), layout="constrained")
+        ax2.imshow(np.asarray(still, dtype=np.uint8))
+        ax2.set_axis_off()
+        ax2.set_title("the simulated WAM with the ball (end of the slow run)", fontsize=9)
+        figures["ball_still"] = f2
+    s, f = runs["slow"], runs["fast"]
+    rows = [
+        [
+            name,
+            run["period"],
+            run["duration"],
+            run["settle_s"] if run["settled"] else "no",
+            run["rms_ball_final_mm"],
+            run["rms_ee_final_xy_mm"],
+            run["ee_radius_final_mm"],
+            run["n_basis_final"],
+            run["partial_fit_ms"],
+            run["ik_ms_median"],
+            run["max_string_mm"],
+        ]
+        for name, run in (("slow", s), ("fast", f))
+    ]
+    render_note = (
+        "A rendered still of the arm is shown (MuJoCo offscreen, EGL)."
+        if still is not None
+        else "No offscreen OpenGL context on this machine: no rendered still."
     )
-    steps = rng.normal(scale=0.02, size=(n_total, 4))
-    Qb = np.empty((n_total, 4))
-    q = Q_ref[0].copy()
-    for i in range(n_total):
-        # a walk pulled back towards the task's postures keeps the data near the figure
-        q = q + steps[i] + 0.05 * (Q_ref[i % len(Q_ref)] - q)
-        Qb[i] = np.clip(q, wam.joint_limits[:, 0], wam.joint_limits[:, 1])
-    Xb = wam.forward_kinematics(Qb)
-    rows = []
-    for capacity in ctx.progress([25, 50], "on-line forward GP"):
-        sogp = SparseOnlineGPRegressor(RBF(np.full(4, 0.5)), alpha=1e-4, capacity=capacity)
-        model = ForwardModelIK(sogp, joint_bounds=wam.joint_limits)
-        seen = 0
-        for n in checkpoints:
-            model.partial_fit(Xb[seen:n], Qb[seen:n])
-            seen = n
-            P = model.predict_trajectory(X, q_start=Q_ref[0])
-            err = _errors_mm(wam, P, X)
-            rows.append(
-                [
-                    capacity,
-                    n,
-                    n / 100.0,
-                    model.forward_model_.n_basis_,
-                    float(np.sqrt(np.mean(err**2))),
-                ]
-            )
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    arr = np.array(rows, float)
-    for capacity in (25, 50):
-        sel = arr[:, 0] == capacity
-        ax.loglog(arr[sel, 2], arr[sel, 4], "o-", label=f"capacity {capacity}")
-    ax.set_xlabel("babbling time at 100 Hz (s)")
-    ax.set_ylabel("figure-eight tracking RMSE (mm)")
-    ax.legend()
-    ax.set_title("On-line forward GP learning")
-    final = {int(c): float(arr[(arr[:, 0] == c)][-1, 4]) for c in (25, 50)}
     return Result(
         summary=(
-            f"Streaming {n_total} babbling samples ({n_total / 100:.0f} s at 100 Hz) into a "
-            f"sparse on-line GP forward model brings the figure-eight tracking RMSE to "
-            f"{final[25]:.2f} mm with 25 basis points and {final[50]:.2f} mm with 50."
+            f"Slow circle (24 s per revolution): after {s['duration']:.0f} s of interaction "
+            f"the ball's RMS error over the last revolution is {s['rms_ball_final_mm']:.0f} mm "
+            f"with {s['n_basis_final']} basis vectors; fast circle (0.62 s): "
+            f"{f['rms_ball_final_mm']:.0f} mm after {f['duration']:.0f} s with "
+            f"{f['n_basis_final']} basis vectors. " + render_note
         ),
-        figures={"online_fwgp": fig},
+        figures=figures,
         tables=[
             Table(
-                "Tracking RMSE while the forward model learns on line",
-                ["capacity", "samples", "babbling time (s)", "basis points", "RMSE (mm)"],
+                "Ball on a 20 cm string following a horizontal circle of radius 10 cm; "
+                "forward GP learned on line (100 Hz updates), searched at 100 Hz, control at "
+                "500 Hz",
+                [
+                    "setting",
+                    "s per revolution",
+                    "interaction (s)",
+                    "error settled after (s)",
+                    "ball RMS, last revolution (mm)",
+                    "end effector xy error (mm)",
+                    "end-effector circle radius (mm)",
+                    "basis vectors",
+                    "partial_fit (ms)",
+                    "search (ms)",
+                    "longest string (mm)",
+                ],
                 rows,
+                note="Same GP hyperparameters for both speeds: "
+                + ", ".join(f"{k} {v}" for k, v in m["gp"].items())
+                + ". Seeded by 2 s of gentle babbling. The string is a length-limited "
+                "tendon (slack allowed); the ball has light air drag.",
             )
         ],
         comparisons=[
-            Comparison(
-                "on-line learning time of the forward model",
-                "20 s to 4 minutes of interaction; 13-25 basis points",
-                f"{final[25]:.2f} mm after {n_total / 100:.0f} s with 25 basis points",
-                None,
-                "Our babbling is a simulated random walk at 100 Hz, not the report's robot "
-                "interaction; the times are not like for like.",
-            )
+            Comparison.judged(
+                "slow circle learned on line",
+                "4 minutes of interaction; ball on the circle; 20-25 basis vectors",
+                f"ball RMS {s['rms_ball_final_mm']:.0f} mm after {s['duration']:.0f} s; "
+                f"{s['n_basis_final']} basis vectors",
+                s["rms_ball_final_mm"] < 20.0,
+                if_agrees="The ball follows the circle within 2 cm.",
+                if_differs="Our on-line forward model does not bring the ball onto the "
+                "circle in this interaction time: the error stays above 2 cm.",
+            ),
+            Comparison.judged(
+                "fast circle learned on line",
+                "20 minutes of interaction; ball on the circle, end effector on a smaller "
+                "circle; 13-15 basis vectors",
+                f"ball RMS {f['rms_ball_final_mm']:.0f} mm after {f['duration']:.0f} s; "
+                f"{f['n_basis_final']} basis vectors",
+                f["rms_ball_final_mm"] < 20.0,
+                if_agrees="The ball follows the fast circle within 2 cm.",
+                if_differs="Not reproduced in our (much shorter) interaction time: the "
+                "ball's error stays above 2 cm.",
+            ),
         ],
-        metrics={"rows": rows, "final_rmse_mm": final},
     )
 
 
 # ---------------------------------------------------------------------------------------
 # §3.4: transfer learning between two arms
 # ---------------------------------------------------------------------------------------
+_Q_REST = np.array([0.0, 0.8, 0.0, 1.6])
+
 #: The source robot.  The report's source is a simulated 8-DoF Sarcos Master arm, whose
 #: kinematic model is not public; ours is a second 7-link arm of a different build (mirrored
 #: shoulder, longer upper arm, 10 cm base offset, other elbow offsets), joints 1-4 moving.
@@ -435,7 +676,7 @@ def figure_five(ctx: Context) -> Result:
 
     from ..robotics import LinearTaskAlignment
 
-    n = 300 if ctx.quick else 600
+    n = 150 if ctx.quick else 600
     source, target, Ds, Dt = _transfer_data(n)
     direct = LinearTaskAlignment(4).fit(Ds, Dt)
     # 5c: the source arm draws a figure eight inside its trefoil; the WAM follows the

@@ -446,7 +446,9 @@ class ForwardModelIK(_EnergyIK):
 
     Attributes
     ----------
-    forward_model_ : fitted regressor of X on y
+    forward_model_ : fitted regressor of ``X - x_mean_`` on y
+        The forward model learns positions relative to the (first) training batch's mean
+        ``x_mean_``, so that a zero-mean GP prior suits any workspace.
     n_features_in_, n_joints_ : int
     """
 
@@ -463,7 +465,7 @@ class ForwardModelIK(_EnergyIK):
 
     def _fit_energy(self, X, Q):
         base = self.regressor if self.regressor is not None else _default_forward_gp(Q.shape[1])
-        self.forward_model_ = clone(base).fit(Q, X)
+        self.forward_model_ = clone(base).fit(Q, X - self.x_mean_)
         self._refresh_expansion()
 
     def _has_online_regressor(self):
@@ -491,12 +493,12 @@ class ForwardModelIK(_EnergyIK):
             _check_magnitude(y, "y")
             Q = y.reshape(y.shape[0], -1).astype(float)
             if first:
-                model = clone(self.regressor).partial_fit(Q, X)
-                self._y_1d = y.ndim == 1
-                self.n_joints_ = Q.shape[1]
-                # a fixed scaling (the first batch's) keeps earlier searches comparable
+                # a fixed scaling and offset (the first batch's) keep searches comparable
                 self.x_mean_, self.x_scale_ = _scale(X)
                 self.q_mean_, self.q_scale_ = _scale(Q)
+                model = clone(self.regressor).partial_fit(Q, X - self.x_mean_)
+                self._y_1d = y.ndim == 1
+                self.n_joints_ = Q.shape[1]
                 self.bounds_ = self._check_bounds(Q)
                 self.forward_model_ = model
                 self.X_train_, self.Q_train_ = X, Q
@@ -506,7 +508,7 @@ class ForwardModelIK(_EnergyIK):
                 raise ValueError(
                     f"y has {Q.shape[1]} joints; the model was fitted with {self.n_joints_}."
                 )
-            self.forward_model_.partial_fit(Q, X)  # atomic itself
+            self.forward_model_.partial_fit(Q, X - self.x_mean_)  # atomic itself
             # the default start of predict searches the latest batch only (O(1) per update)
             self.X_train_, self.Q_train_ = X, Q
             self._refresh_expansion()
@@ -529,11 +531,11 @@ class ForwardModelIK(_EnergyIK):
         if expansion is not None:
             kernel, centres, w, scale, offset, _ = expansion
             K, G, _ = kernel_derivatives(kernel, q, centres, order=1)
-            f = scale * (K[0] @ w) + offset  # (n_task,)
-            J = (scale[:, None] * (w.T @ G[0]))  # (n_task, n_joints)
+            f = self.x_mean_ + scale * (K[0] @ w) + offset  # (n_task,)
+            J = scale[:, None] * (w.T @ G[0])  # (n_task, n_joints)
             r = x - f
             return float(r @ r), -2.0 * (J.T @ r) * self.q_scale_
-        f = self.forward_model_.predict(q).reshape(-1)
+        f = self.x_mean_ + self.forward_model_.predict(q).reshape(-1)
         g = predict_gradient(self.forward_model_, q)[0]  # (n_joints,) or (n_joints, n_task)
         J = g.reshape(g.shape[0], -1).T  # (n_task, n_joints)
         r = x - f

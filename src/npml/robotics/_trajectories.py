@@ -21,7 +21,13 @@ _DEFAULT_CENTRE = (0.45, 0.0, 0.30)
 
 def _frame(plane: str) -> tuple[np.ndarray, np.ndarray]:
     axes = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
-    if not isinstance(plane, str) or len(plane) != 2 or plane[0] not in axes or plane[1] not in axes or plane[0] == plane[1]:
+    if (
+        not isinstance(plane, str)
+        or len(plane) != 2
+        or plane[0] not in axes
+        or plane[1] not in axes
+        or plane[0] == plane[1]
+    ):
         raise ValueError(f"plane must name two different axes such as 'yz'; got {plane!r}.")
     return axes[plane[0]], axes[plane[1]]
 

@@ -22,6 +22,9 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "npml.sim needs MuJoCo: install npml with the 'sim' extra (pip install 'npml[sim]')."
     ) from exc
 
+from ._babbling import motor_babbling
+from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
+from ._loop import TaskReference, TrackingLog, joint_jerk, track
 from ._models import (
     SOURCE_ARM_DH,
     SOURCE_ARM_JOINT_LIMITS,
@@ -37,9 +40,6 @@ from ._models import (
     source_arm_spec,
     wam_spec,
 )
-from ._babbling import motor_babbling
-from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
-from ._loop import TaskReference, TrackingLog, joint_jerk, track
 from ._simulation import ArmSimulation, KinematicModel, make_simulation
 
 __all__ = [

@@ -17,7 +17,7 @@ from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_a
 __all__ = ["motor_babbling"]
 
 
-def motor_babbling(
+def _motor_babbling(
     sim,
     controller,
     duration: float,
@@ -77,8 +77,8 @@ def motor_babbling(
     half = np.broadcast_to(check_array_arg(spread, "spread", ndim=(0, 1)), (n,))
     lo = np.maximum(home - half, sim.joint_limits[:, 0])
     hi = np.minimum(home + half, sim.joint_limits[:, 1])
-    n_ticks = int(round(duration / dt))
-    hold_ticks = max(1, int(round(hold / dt)))
+    n_ticks = round(duration / dt)
+    hold_ticks = max(1, round(hold / dt))
     step = walk_step * np.sqrt(dt / 0.002)
     q_des = sim.q
     start, goal = q_des.copy(), rng.uniform(lo, hi)
@@ -105,3 +105,15 @@ def motor_babbling(
         sim.step(controller(sim.q, sim.qd, q_des, qd_des))
     sim.check_state()
     return np.array(X), np.array(Q)
+
+
+def motor_babbling(*args, **kwargs):
+    from threadpoolctl import threadpool_limits
+
+    # every matrix here is tiny: BLAS threads only spin (measured 30x slower searches on
+    # a loaded 2-core machine), so the loop runs single-threaded
+    with threadpool_limits(limits=1):
+        return _motor_babbling(*args, **kwargs)
+
+
+motor_babbling.__doc__ = _motor_babbling.__doc__

@@ -60,9 +60,11 @@ class TaskReference:
         self.centre = check_array_arg(centre, "centre", shape=(3,))
         default = {"figure_eight": 0.15, "circle": 0.10, "trefoil": 0.03}[self.shape]
         self.size = default if size is None else check_scalar_arg(size, "size", low=0.0)
-        plane = {"figure_eight": "yz", "circle": "xy", "trefoil": "xy"}[self.shape] if (
-            plane is None
-        ) else plane
+        plane = (
+            {"figure_eight": "yz", "circle": "xy", "trefoil": "xy"}[self.shape]
+            if (plane is None)
+            else plane
+        )
         if (
             not isinstance(plane, str)
             or len(plane) != 2
@@ -87,10 +89,14 @@ class TaskReference:
             dx = r * (-np.sin(s)[:, None] * e1 + np.cos(s)[:, None] * e2)
         else:
             k = self.size
-            knot = np.stack([np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s),
-                             -np.sin(3 * s)], axis=1)  # fmt: skip
-            dknot = np.stack([np.cos(s) + 4 * np.cos(2 * s), -np.sin(s) + 4 * np.sin(2 * s),
-                              -3 * np.cos(3 * s)], axis=1)  # fmt: skip
+            knot = np.stack(
+                [np.sin(s) + 2 * np.sin(2 * s), np.cos(s) - 2 * np.cos(2 * s), -np.sin(3 * s)],
+                axis=1,
+            )
+            dknot = np.stack(
+                [np.cos(s) + 4 * np.cos(2 * s), -np.sin(s) + 4 * np.sin(2 * s), -3 * np.cos(3 * s)],
+                axis=1,
+            )
             x, dx = c + k * knot, k * dknot
         return x, dx
 
@@ -151,7 +157,7 @@ def joint_jerk(Q: np.ndarray, dt: float) -> float:
     return float(np.sqrt(np.mean(np.sum(d3**2, axis=1))))
 
 
-def track(
+def _track(
     sim,
     ik,
     controller,
@@ -196,7 +202,7 @@ def track(
     ik_every = check_int_arg(ik_every, "ik_every", low=1)
     n = sim.n_joints
     dt = sim.dt
-    n_ticks = int(round(duration / dt))
+    n_ticks = round(duration / dt)
     q_des = sim.q if q_start is None else check_array_arg(q_start, "q_start", shape=(n,))
     lo, hi = sim.joint_limits[:, 0], sim.joint_limits[:, 1]
     max_step = max_joint_speed * dt * ik_every
@@ -237,3 +243,15 @@ def track(
     sim.check_state()
     log = TrackingLog(T, Xd, EE, Q, QD, TAU, IKT[::ik_every].copy(), BALL)
     return log
+
+
+def track(*args, **kwargs):
+    from threadpoolctl import threadpool_limits
+
+    # every matrix here is tiny: BLAS threads only spin (measured 30x slower searches on
+    # a loaded 2-core machine), so the loop runs single-threaded
+    with threadpool_limits(limits=1):
+        return _track(*args, **kwargs)
+
+
+track.__doc__ = _track.__doc__

@@ -96,21 +96,42 @@ WAM_FRICTION_LOSS = 0.1
 # SimuRLacra's per-link inertial figures: mass (kg), centre of mass (m, in its body frame),
 # full inertia (Ixx Iyy Izz Ixy Ixz Iyz, kg m^2).
 _SIMURLACRA = [
-    (10.76768767, (-0.00443422, -0.00066489, -0.12189039),
-     (0.50739925, 0.46298222, 0.11328369, 0.00012485, -0.00213041, 0.00068555)),
-    (3.87493756, (-0.00236983, -0.01542114, 0.03105614),
-     (0.02140958, 0.01558906, 0.01377875, 0.00002461, -0.00027172, -0.00181920)),
-    (1.80228141, (-0.03825858, 0.00003309, -0.20750770),
-     (0.06276039, 0.06656967, 0.00689512, -0.00000738, -0.00614574, -0.00001767)),
-    (2.40016804, (0.00498512, -0.13271662, -0.00022942),
-     (0.01491672, 0.00780497, 0.01968956, -0.00150604, -0.00001741, -0.00002109)),
-    (0.12376019, (0.00008921, 0.00435824, -0.00511217),
-     (0.01118871, 0.01120112, 0.00007582, 0.00000005, 0.00000020, -0.00000359)),
-    (0.41797364, (-0.00012262, -0.02468336, -0.01703194),
-     (0.00055516, 0.00045358, 0.00024367, -0.00000074, -0.00000061, -0.00004590)),
-    (0.06864753, (-0.00007974, -0.00323552, -0.00016313),
-     (0.00003773, 0.00007408, 0.00003806, 0.0, -0.00000019, 0.0)),
-]  # fmt: skip
+    (
+        10.76768767,
+        (-0.00443422, -0.00066489, -0.12189039),
+        (0.50739925, 0.46298222, 0.11328369, 0.00012485, -0.00213041, 0.00068555),
+    ),
+    (
+        3.87493756,
+        (-0.00236983, -0.01542114, 0.03105614),
+        (0.02140958, 0.01558906, 0.01377875, 0.00002461, -0.00027172, -0.00181920),
+    ),
+    (
+        1.80228141,
+        (-0.03825858, 0.00003309, -0.20750770),
+        (0.06276039, 0.06656967, 0.00689512, -0.00000738, -0.00614574, -0.00001767),
+    ),
+    (
+        2.40016804,
+        (0.00498512, -0.13271662, -0.00022942),
+        (0.01491672, 0.00780497, 0.01968956, -0.00150604, -0.00001741, -0.00002109),
+    ),
+    (
+        0.12376019,
+        (0.00008921, 0.00435824, -0.00511217),
+        (0.01118871, 0.01120112, 0.00007582, 0.00000005, 0.00000020, -0.00000359),
+    ),
+    (
+        0.41797364,
+        (-0.00012262, -0.02468336, -0.01703194),
+        (0.00055516, 0.00045358, 0.00024367, -0.00000074, -0.00000061, -0.00004590),
+    ),
+    (
+        0.06864753,
+        (-0.00007974, -0.00323552, -0.00016313),
+        (0.00003773, 0.00007408, 0.00003806, 0.0, -0.00000019, 0.0),
+    ),
+]
 # Where SimuRLacra's body frame j sits along joint j's axis, relative to our DH-based frame.
 _SIMURLACRA_AXIAL_SHIFT = (-0.184, 0.0, 0.505, 0.0, 0.0, 0.0, 0.06)
 
@@ -313,6 +334,7 @@ def _add_ball(
     ball_mass: float,
     ball_radius: float,
     n_segments: int,
+    ball_damping: float,
 ) -> None:
     import mujoco
 
@@ -320,6 +342,8 @@ def _add_ball(
     if kind == "tendon":
         ball = spec.worldbody.add_body(name="ball", pos=[0.0, 0.0, -1.0])
         ball.add_freejoint(name="ball_free")
+        # air drag, linear (our choice): the free joint's damping acts on world velocities
+        spec.joints[-1].damping = [ball_damping, 0.0, 0.0]
         ball.add_geom(
             name="ball_geom",
             type=mujoco.mjtGeom.mjGEOM_SPHERE,
@@ -386,6 +410,7 @@ def wam_spec(
     ball_mass: float = 0.1,
     ball_radius: float = 0.025,
     n_segments: int = 10,
+    ball_damping: float = 0.02,
     timestep: float = 0.002,
 ):
     """The dynamic 7-DoF Barrett WAM, optionally with a ball on a string at the flange.
@@ -401,6 +426,9 @@ def wam_spec(
         The ball (kg, m); the report does not give them.
     n_segments : int, default=10
         Segments of the ``"chain"`` string.
+    ball_damping : float, default=0.02
+        Linear air drag on the free ball (N s/m; ``"tendon"`` only), our choice: a damping
+        ratio of about 0.014 for the 20 cm pendulum, so a swing decays over some seconds.
     timestep : float, default=0.002
         Simulation step (s): the 500 Hz control rate.
 
@@ -415,6 +443,7 @@ def wam_spec(
     ball_mass = check_scalar_arg(ball_mass, "ball_mass", low=0.0, include_low=False)
     ball_radius = check_scalar_arg(ball_radius, "ball_radius", low=0.0, include_low=False)
     n_segments = check_int_arg(n_segments, "n_segments", low=1)
+    ball_damping = check_scalar_arg(ball_damping, "ball_damping", low=0.0)
     spec = arm_spec(
         WAM_DH,
         WAM_JOINT_LIMITS,
@@ -428,7 +457,7 @@ def wam_spec(
         timestep=timestep,
     )
     if kind is not None:
-        _add_ball(spec, kind, string_length, ball_mass, ball_radius, n_segments)
+        _add_ball(spec, kind, string_length, ball_mass, ball_radius, n_segments, ball_damping)
     return spec
 
 

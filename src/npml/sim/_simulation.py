@@ -131,8 +131,8 @@ class ArmSimulation:
         self._ball_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "ball_site")
         self._ball_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "ball")
         self.has_ball = self._ball_site >= 0
-        self._free_ball = self.has_ball and model.njnt > n and (
-            model.jnt_type[n] == mujoco.mjtJoint.mjJNT_FREE
+        self._free_ball = (
+            self.has_ball and model.njnt > n and (model.jnt_type[n] == mujoco.mjtJoint.mjJNT_FREE)
         )
         self._jacp = np.zeros((3, model.nv))
         self._velbuf = np.zeros(6)
@@ -163,7 +163,7 @@ class ArmSimulation:
 
     def _hang_chain(self) -> None:
         """Turn the first chain joint so the capsule string hangs straight down."""
-        mj, m, d = self._mj, self.model, self.data
+        m, d = self.model, self.data
         n = self.n_joints
         # the chain starts along the flange's z axis; rotate it onto -z (world)
         R = d.site_xmat[self._site].reshape(3, 3)
