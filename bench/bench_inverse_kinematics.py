@@ -43,8 +43,10 @@ def rtb_solver(wam):
         from spatialmath import SE3
     except ImportError:
         return None
-    links = [rtb.RevoluteDH(alpha=al, a=a, d=d, qlim=lim)
-             for (al, a, d), lim in zip(wam.DH, wam.JOINT_LIMITS, strict=True)]
+    links = [
+        rtb.RevoluteDH(alpha=al, a=a, d=d, qlim=lim)
+        for (al, a, d), lim in zip(wam.DH, wam.JOINT_LIMITS, strict=True)
+    ]
     robot = rtb.DHRobot(links, name="WAM")
     mask = np.array([1, 1, 1, 0, 0, 0], dtype=float)  # position only
 
@@ -67,14 +69,19 @@ def main():
     Qd = HOME + rng.uniform(-0.3, 0.3, size=(3000, 7))
     Xd = wam.forward_kinematics(Qd)
     lim = wam.joint_limits
-    solvers = {"npml damped least squares (exact model)":
-               lambda x: analytic_ik(wam, x[None], HOME, n_steps=200)[0]}
+    solvers = {
+        "npml damped least squares (exact model)": lambda x: analytic_ik(
+            wam, x[None], HOME, n_steps=200
+        )[0]
+    }
     peer = rtb_solver(wam)
     if peer is not None:
         solvers["roboticstoolbox ikine_LM (exact model)"] = peer
-    for name, model, n in [("JKSE", JointKernelSupportIK(0.5, 0.5, joint_bounds=lim), 2000),
-                           ("structured-output GP", StructuredOutputGPIK(joint_bounds=lim), 200),
-                           ("FWGP", ForwardModelIK(joint_bounds=lim), 31)]:
+    for name, model, n in [
+        ("JKSE", JointKernelSupportIK(0.5, 0.5, joint_bounds=lim), 2000),
+        ("structured-output GP", StructuredOutputGPIK(joint_bounds=lim), 200),
+        ("FWGP", ForwardModelIK(joint_bounds=lim), 31),
+    ]:
         model.fit(Xd[:n], Qd[:n])
         solvers[f"{name} ({n} babbling points)"] = lambda x, m=model: m.solve(x, HOME)
     times = {k: [] for k in solvers}
@@ -88,15 +95,26 @@ def main():
     rows = []
     for name in solvers:
         err = 1000 * np.linalg.norm(wam.forward_kinematics(answers[name]) - X, axis=1)
-        rows.append({"solver": name, "ms_per_solve": 1000 * float(np.median(times[name])) / len(X),
-                     "success_rate": float(np.mean(err < 1.0)),
-                     "median_error_mm": float(np.median(err)), "max_error_mm": float(err.max())})
+        rows.append(
+            {
+                "solver": name,
+                "ms_per_solve": 1000 * float(np.median(times[name])) / len(X),
+                "success_rate": float(np.mean(err < 1.0)),
+                "median_error_mm": float(np.median(err)),
+                "max_error_mm": float(err.max()),
+            }
+        )
     for r in rows:
-        print(f"{r['solver']:42s} {r['ms_per_solve']:8.3f} ms/solve  success {r['success_rate']:.2f}"
-              f"  median error {r['median_error_mm']:.3g} mm  max {r['max_error_mm']:.3g} mm")
+        print(
+            f"{r['solver']:42s} {r['ms_per_solve']:8.3f} ms/solve  success {r['success_rate']:.2f}"
+            f"  median error {r['median_error_mm']:.3g} mm  max {r['max_error_mm']:.3g} mm"
+        )
     OUT.mkdir(exist_ok=True)
-    (OUT / "inverse_kinematics.json").write_text(json.dumps(
-        {"benchmark": "inverse_kinematics", "repeats": args.repeats, "rows": rows}, indent=1))
+    (OUT / "inverse_kinematics.json").write_text(
+        json.dumps(
+            {"benchmark": "inverse_kinematics", "repeats": args.repeats, "rows": rows}, indent=1
+        )
+    )
 
 
 if __name__ == "__main__":

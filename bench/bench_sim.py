@@ -52,19 +52,26 @@ def main():
             for controlled in (False, True):
                 times = [run(ball, args.seconds, controlled) for _ in range(args.repeats)]
                 wall = float(np.median(times))
-                rows.append({
-                    "model": f"WAM + {ball} string" if ball else "WAM",
-                    "controller": "computed torque (python)" if controlled else "none",
-                    "steps_per_s": args.seconds / 0.002 / wall,
-                    "real_time_factor": args.seconds / wall,
-                })
+                rows.append(
+                    {
+                        "model": f"WAM + {ball} string" if ball else "WAM",
+                        "controller": "computed torque (python)" if controlled else "none",
+                        "steps_per_s": args.seconds / 0.002 / wall,
+                        "real_time_factor": args.seconds / wall,
+                    }
+                )
     for r in rows:
-        print(f"{r['model']:22s} {r['controller']:26s} {r['steps_per_s']:9.0f} steps/s "
-              f"{r['real_time_factor']:6.1f}x real time")
+        print(
+            f"{r['model']:22s} {r['controller']:26s} {r['steps_per_s']:9.0f} steps/s "
+            f"{r['real_time_factor']:6.1f}x real time"
+        )
     OUT.mkdir(exist_ok=True)
-    (OUT / "sim.json").write_text(json.dumps(
-        {"benchmark": "sim", "repeats": args.repeats, "seconds": args.seconds, "rows": rows},
-        indent=1))
+    (OUT / "sim.json").write_text(
+        json.dumps(
+            {"benchmark": "sim", "repeats": args.repeats, "seconds": args.seconds, "rows": rows},
+            indent=1,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("npml.sim")
 pytest.importorskip("matplotlib")
 
-from npml.experiments import run_experiment  # noqa: E402
+from npml.experiments import run_experiment
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +46,8 @@ def test_fig3_ball_on_a_string_is_run_and_measured():
 
 
 def test_fig4_and_fig5_transfer():
-    m4, r4 = run_experiment("robotics/fig4-alignment", quick=True)
+    _, r4 = run_experiment("robotics/fig4-alignment", quick=True)
     rows = [r for r in r4.metrics["rows"] if r[1] == "direct"]
     assert rows[3][4] < 10.0  # direct alignment, J = 4: under a centimetre
-    m5, r5 = run_experiment("robotics/fig5-transfer", quick=True)
+    _, r5 = run_experiment("robotics/fig5-transfer", quick=True)
     assert r5.metrics["procrustes_disparity"] < 0.1
