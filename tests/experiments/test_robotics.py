@@ -9,9 +9,18 @@ pytest.importorskip("matplotlib")
 from npml.experiments import run_experiment
 
 
+def _worded(result):
+    return result.comparisons and all(c.worded for c in result.comparisons)
+
+
 @pytest.fixture(scope="module")
 def fig2():
     return run_experiment("robotics/fig2-figure-eight", quick=True)
+
+
+@pytest.fixture(scope="module")
+def fig3():
+    return run_experiment("robotics/fig3-ball-circle", quick=True)
 
 
 def test_fig2_learned_models_in_the_loop(fig2):
@@ -26,28 +35,68 @@ def test_fig2_learned_models_in_the_loop(fig2):
     assert R["FWGP-200"]["rms_mm"] < 2.0
     for r in R.values():
         assert r["max_mm"] >= r["rms_mm"] > 0
-        assert r["max_joint_step_rad"] <= 3.0 * 0.002 * 10 + 1e-9  # the speed limit holds
-        assert r["ik_ms_median"] > 0
-    assert result.comparisons and all(c.worded for c in result.comparisons)
-    assert "figure_eight" in result.figures
+        assert r["max_joint_step_rad"] <= 3.0 * 0.002 + 1e-9  # the speed limit holds
+        assert r["ik_ms_median"] > 0 and r["jerk_rms"] > 0
+    assert _worded(result) and "figure_eight" in result.figures
 
 
-def test_fig3_ball_on_a_string_is_run_and_measured():
-    m, result = run_experiment("robotics/fig3-ball-circle", quick=True)
-    for name in ("slow", "fast"):
-        run = m["runs"][name]
-        assert run["period"] == (24.0 if name == "slow" else 0.62)
-        assert run["rms_ball_final_mm"] > 0
-        assert 1 <= run["n_basis_final"] <= m["gp"]["capacity"]
-        # the string never stretches beyond 20 cm (plus solver tolerance)
-        assert run["max_string_mm"] < 203.0
-        assert np.all(np.diff(np.asarray(run["basis"])) >= -1)  # capacity bound: at most
-    assert len(result.comparisons) == 2 and all(c.worded for c in result.comparisons)
+def test_fig3_task_check_and_oracle(fig3):
+    m, result = fig3
+    o10, o20 = m["orbits"]
+    # a 10 cm-radius circle at 0.62 s is a saddle: the ball leaves it even with the exact
+    # flange motion; the 20 cm one holds
+    assert o10["branch"] == "middle" and o10["drift_mm"] > 30.0
+    assert o20["branch"] == "outer" and o20["drift_mm"] < 10.0
+    runs = m["runs"]
+    # the same controller with the exact ball model tracks both speeds
+    assert runs["slow-oracle"]["rms_ball_final_mm"] < 2.0
+    assert runs["fast-oracle"]["rms_ball_final_mm"] < 5.0
+    assert abs(runs["fast-oracle"]["ee_radius_final_mm"] - o20["flange_radius_mm"]) < 5.0
+    for key, run in runs.items():
+        if not run.get("diverged"):
+            # the string never stretches beyond the soft limit's slack (a runaway ball
+            # pulls harder)
+            assert run["max_string_mm"] < (
+                203.0 if key in ("slow-oracle", "fast-oracle", "slow-phase") else 210.0
+            )
+    assert _worded(result) and "ball_circle" in result.figures
 
 
-def test_fig4_and_fig5_transfer():
-    _, r4 = run_experiment("robotics/fig4-alignment", quick=True)
-    rows = [r for r in r4.metrics["rows"] if r[1] == "direct"]
-    assert rows[3][4] < 10.0  # direct alignment, J = 4: under a centimetre
-    _, r5 = run_experiment("robotics/fig5-transfer", quick=True)
-    assert r5.metrics["procrustes_disparity"] < 0.1
+def test_fig3_on_line_forward_model(fig3):
+    m, _ = fig3
+    runs = m["runs"]
+    slow, raw, fast = runs["slow-phase"], runs["slow-raw"], runs["fast-phase"]
+    # phase-locked averages: the ball onto the slow circle, a basis of the report's size
+    assert slow["rms_ball_final_mm"] < 15.0
+    assert 15 <= slow["n_basis_final"] <= m["gp"]["capacity"]
+    assert slow["partial_fit_ms"] > 0 and slow["ik_ms_median"] > 0
+    # raw samples pump the swing
+    assert raw.get("diverged") or raw["rms_ball_final_mm"] > 3 * slow["rms_ball_final_mm"]
+    # the fast run is measured whatever it does; its basis stays within the capacity
+    assert fast.get("diverged") or fast["rms_ball_final_mm"] > 0
+    assert np.all(np.asarray(fast["basis"]) <= m["gp"]["capacity"])
+
+
+def test_fig4_alignment_of_the_dynamic_arms():
+    m, result = run_experiment("robotics/fig4-alignment", quick=True)
+    assert max(m["analytic_rms_mm"].values()) < 1.0  # both analytical controllers track
+    assert m["direct_mm"] < 10.0  # direct alignment, J = 4: under a centimetre
+    assert m["rough_mm"] > 3 * m["direct_mm"]  # rough: not point by point ...
+    assert m["rough_mean_gap_mm"] < 1.0  # ... but the right mean and spread
+    assert np.all(np.abs(np.asarray(m["rough_std_ratio"]) - 1) < 0.25)
+    sweep = [s["position_mm"] for s in m["sweep"]]
+    assert sweep[-1] < 0.1 and sweep[0] > sweep[3]  # J = 7 is exact; J = 1 is not
+    assert _worded(result)
+
+
+def test_fig5_transfer_in_the_loop():
+    m, result = run_experiment("robotics/fig5-transfer", quick=True)
+    assert m["procrustes_disparity"] < 0.1  # 5c: a figure eight of the right shape
+    runs = m["runs"]
+    frozen = runs["babbling + transfer, frozen (5a)"]
+    online = runs["babbling + transfer, learning on (5b)"]
+    assert not frozen["diverged"] and not online["diverged"]
+    # 5b: learning on after the transfer tracks accurately, better than frozen (5a)
+    assert online["final_mm"] < 5.0 and online["final_mm"] < frozen["final_mm"]
+    assert online["partial_fit_ms"] > 0 and frozen["partial_fit_ms"] is None
+    assert _worded(result)

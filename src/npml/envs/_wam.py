@@ -4,8 +4,8 @@
 * ``npml/WAMTrack-v0`` — follow a moving task-space reference with the flange (figure
   eight, circle or trefoil knot: ``reference=``).
 * ``npml/WAMBallCircle-v0`` — move a ball hanging on a 20 cm string (a length-limited tendon)
-  along a horizontal 20 cm circle (24 s per revolution by default; 0.62 s is the report's
-  fast setting: ``period=0.62``).
+  along a horizontal circle of radius 20 cm (24 s per revolution by default; 0.62 s is the
+  report's fast setting: ``period=0.62``).
 
 All three use joint-torque actions: an action in ``[-1, 1]^7`` is scaled by the WAM's torque
 limits and added to the model's gravity torques (``gravity_compensation=True``, the default;
@@ -26,50 +26,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..sim import ArmSimulation, KinematicModel, TaskReference, wam_spec
+from ..sim import ArmSimulation, KinematicModel, TaskReference, render_available, wam_spec
+from ..sim._simulation import _gl_problem
 from ..utils import check_int_arg, check_option, check_scalar_arg
 
 __all__ = ["WAMBallCircleEnv", "WAMReachEnv", "WAMTrackEnv", "render_available"]
 
 #: The posture every episode starts near (flange near (0.45, 0, 0.30) m).
 HOME_POSTURE = np.array([0.0, 0.25, 0.0, 2.25, 0.0, -0.8, 0.0])
-
-
-def _gl_problem() -> str | None:
-    """Why no offscreen context can be tried safely here (None: try it)."""
-    import os
-
-    try:
-        from mujoco.rendering.classic import gl_context
-    except ImportError:  # older layouts: let the renderer try
-        return None
-    backend = getattr(gl_context, "GLContext", None)
-    name = getattr(backend, "__module__", "")
-    if backend is None:
-        return "MuJoCo's OpenGL back end is disabled (MUJOCO_GL)"
-    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    if name.endswith("glfw") and headless:
-        # GLFW without a display aborts the process instead of raising
-        return (
-            "MuJoCo chose the GLFW back end but there is no display (mujoco was imported "
-            "before npml.sim could choose EGL, or MUJOCO_GL=glfw)"
-        )
-    return None
-
-
-def render_available() -> bool:
-    """True where MuJoCo can make an offscreen OpenGL context (so ``rgb_array`` works)."""
-    if _gl_problem() is not None:
-        return False
-    try:
-        import mujoco
-
-        m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
-        with mujoco.Renderer(m, 16, 16):
-            pass
-    except Exception:
-        return False
-    return True
 
 
 class _WAMEnv(gym.Env):
@@ -277,21 +241,27 @@ class WAMBallCircleEnv(_WAMEnv):
     """Move a ball on a 20 cm string along a horizontal 20 cm circle (report Figure 3).
 
     The ball hangs from the flange on a spatial tendon limited to 0.20 m (the string can go
-    slack).  The target runs round a circle of radius 0.10 m centred at
-    (0.45, 0, 0.10) m, 20 cm below the flange's home height.
+    slack).  The target runs round a horizontal circle centred at (0.45, 0, 0.10) m, 20 cm
+    below the flange's home height.  Its radius defaults to 0.20 m: the report's "20 cm
+    circle" read as a radius, because at the report's fast setting (0.62 s per revolution) a
+    ball on a 20 cm string cannot be held on a 10 cm-radius circle (that steady orbit is a
+    saddle; see :func:`npml.sim.prescribed_pivot_orbit`), while the 20 cm one is stable.
 
     Parameters
     ----------
     period : float, default=24.0
         Seconds per revolution (the report's slow setting; 0.62 is its fast one).
+    radius : float, default=0.20
+        Radius of the circle (m).
     frame_skip, gravity_compensation, start_noise, torque_penalty, render_mode, width, height
         As described in the module.
     """
 
     CENTRE = (0.45, 0.0, 0.10)
 
-    def __init__(self, *, period: float = 24.0, **kw):
-        self.reference = TaskReference("circle", period=period, centre=self.CENTRE, size=0.10)
+    def __init__(self, *, period: float = 24.0, radius: float = 0.20, **kw):
+        radius = check_scalar_arg(radius, "radius", low=0.0, include_low=False)
+        self.reference = TaskReference("circle", period=period, centre=self.CENTRE, size=radius)
         super().__init__(ball="tendon", **kw)
 
     def _obs_size(self) -> int:

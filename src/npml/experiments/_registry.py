@@ -259,7 +259,11 @@ SECTIONS: dict[str, str] = {
 SECTION_MODULES: dict[str, tuple[str, ...]] = {
     "gp": ("npml.experiments.gp",),
     "rl": ("npml.experiments.rl",),
-    "robotics": ("npml.experiments.robotics",),
+    "robotics": (
+        "npml.experiments.robotics",
+        "npml.experiments.robotics_ball",
+        "npml.experiments.robotics_transfer",
+    ),
     "input-noise": ("npml.experiments.input_noise",),
     "hashing": ("npml.experiments.hashing",),
     "semi-supervised": ("npml.experiments.semi_supervised",),

@@ -525,18 +525,44 @@ class ForwardModelIK(_EnergyIK):
             return
         self._expansion = expansion
 
-    def _energy_grad(self, x, v):
-        q = (self.q_mean_ + self.q_scale_ * v)[None, :]
+    def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The forward model's mean ``f(q)`` and its Jacobian ``df/dq`` at one posture.
+
+        What a local inversion of the energy (for example
+        :class:`npml.sim.DampedLeastSquaresIK`) needs; exact derivatives of the GP mean.
+
+        Parameters
+        ----------
+        q : array-like of shape (n_joints,)
+
+        Returns
+        -------
+        x : ndarray of shape (n_task_dims,)
+        J : ndarray of shape (n_task_dims, n_joints)
+        """
+        check_is_fitted(self)
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"q must hold {self.n_joints_} finite joint angles; got shape {np.shape(q)}."
+            )
+        return self._forward(q[None, :])
+
+    def _forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean (n_task,) and Jacobian (n_task, n_joints) at one posture of shape (1, n)."""
         expansion = getattr(self, "_expansion", None)
         if expansion is not None:
             kernel, centres, w, scale, offset, _ = expansion
             K, G, _ = kernel_derivatives(kernel, q, centres, order=1)
             f = self.x_mean_ + scale * (K[0] @ w) + offset  # (n_task,)
             J = scale[:, None] * (w.T @ G[0])  # (n_task, n_joints)
-            r = x - f
-            return float(r @ r), -2.0 * (J.T @ r) * self.q_scale_
+            return f, J
         f = self.x_mean_ + self.forward_model_.predict(q).reshape(-1)
         g = predict_gradient(self.forward_model_, q)[0]  # (n_joints,) or (n_joints, n_task)
-        J = g.reshape(g.shape[0], -1).T  # (n_task, n_joints)
+        return f, g.reshape(g.shape[0], -1).T
+
+    def _energy_grad(self, x, v):
+        q = (self.q_mean_ + self.q_scale_ * v)[None, :]
+        f, J = self._forward(q)
         r = x - f
         return float(r @ r), -2.0 * (J.T @ r) * self.q_scale_

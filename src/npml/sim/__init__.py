@@ -23,6 +23,12 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
     ) from exc
 
 from ._babbling import motor_babbling
+from ._ball import (
+    ConicalPendulumModel,
+    HangingBallModel,
+    conical_pendulum_orbit,
+    prescribed_pivot_orbit,
+)
 from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
 from ._loop import TaskReference, TrackingLog, joint_jerk, track
 from ._models import (
@@ -40,7 +46,8 @@ from ._models import (
     source_arm_spec,
     wam_spec,
 )
-from ._simulation import ArmSimulation, KinematicModel, make_simulation
+from ._online import OnlineForwardLearner
+from ._simulation import ArmSimulation, KinematicModel, make_simulation, render_available
 
 __all__ = [
     "SOURCE_ARM_DH",
@@ -55,16 +62,22 @@ __all__ = [
     "WAM_TORQUE_LIMITS",
     "ArmSimulation",
     "ComputedTorqueController",
+    "ConicalPendulumModel",
     "DampedLeastSquaresIK",
+    "HangingBallModel",
     "KinematicModel",
     "LearnedIK",
+    "OnlineForwardLearner",
     "PDController",
     "TaskReference",
     "TrackingLog",
     "arm_spec",
+    "conical_pendulum_orbit",
     "joint_jerk",
     "make_simulation",
     "motor_babbling",
+    "prescribed_pivot_orbit",
+    "render_available",
     "source_arm_spec",
     "track",
     "wam_spec",

@@ -96,32 +96,106 @@ class PDController:
 
 
 class DampedLeastSquaresIK:
-    """The analytical task-space controller: damped least squares with the model's Jacobian.
+    """Local inversion of a forward model by damped least squares (Levenberg-Marquardt).
+
+    The analytical task-space controller when ``model`` is the simulator's model of the arm
+    (the baseline); with a learned forward model (:class:`npml.robotics.ForwardModelIK`)
+    or a model of the ball on the string (:mod:`npml.sim` ``HangingBallModel``,
+    ``ConicalPendulumModel``) it is the local inversion of FWGP's energy
+    ``E(x, q) = ||x - f(q)||^2`` (report eq. 15) started from the current posture: each step
+    minimises the linearised energy plus a damping term and a pull back to the posture the
+    search started from,
+
+    ``dq = argmin ||x - f(q) - J dq||^2 + lambda^2 ||dq||^2 + w^2 ||q + dq - q_0||^2``,
+
+    over the ``active_joints`` only (the others stay where they are).
 
     Parameters
     ----------
-    model : KinematicModel
+    model : object with ``position_and_jacobian(q) -> (x (3,), J (3, n_joints))``
+        :class:`KinematicModel`, a learned forward model or a ball model.
     damping : float, default=1e-3
-        ``lambda`` (m).
+        ``lambda`` (m): bounds the step where ``J`` is nearly singular (or, for a learned
+        model, where it is poorly known).
     n_iter : int, default=2
         Steps per call (one target per control tick moves the target by well under a
         millimetre, so two steps from the previous answer converge).
+    active_joints : array-like of int or None, default=None
+        Indices of the joints the search may move (None: all).
+    posture_weight : float, default=0.0
+        ``w`` (m/rad): the pull towards the start posture ``q_0`` of the call.
+    joint_limits : array-like of shape (n_joints, 2) or None, default=None
+        Limits the answer is clipped to; None takes ``model.joint_limits`` where the
+        model has them.
     """
 
-    def __init__(self, model: KinematicModel, *, damping: float = 1e-3, n_iter: int = 2):
+    def __init__(
+        self,
+        model,
+        *,
+        damping: float = 1e-3,
+        n_iter: int = 2,
+        active_joints=None,
+        posture_weight: float = 0.0,
+        joint_limits=None,
+    ):
+        if not callable(getattr(model, "position_and_jacobian", None)):
+            raise ValueError(
+                f"model must have position_and_jacobian(q) -> (x, J); got {type(model).__name__}."
+            )
         self.model = model
         self.damping = check_scalar_arg(damping, "damping", low=0.0)
         self.n_iter = check_int_arg(n_iter, "n_iter", low=1)
-        self._lo, self._hi = model.joint_limits[:, 0], model.joint_limits[:, 1]
+        self.posture_weight = check_scalar_arg(posture_weight, "posture_weight", low=0.0)
+        limits = getattr(model, "joint_limits", None) if joint_limits is None else joint_limits
+        if limits is not None:
+            limits = check_array_arg(limits, "joint_limits", ndim=2)
+            if limits.shape[1] != 2 or not np.all(limits[:, 0] < limits[:, 1]):
+                raise ValueError(
+                    f"joint_limits must have shape (n_joints, 2) with lower < upper; got "
+                    f"shape {limits.shape}."
+                )
+        self.joint_limits = limits
+        if active_joints is None:
+            self.active_joints = None
+        else:
+            idx = np.asarray(active_joints)
+            if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer):
+                raise ValueError(
+                    f"active_joints must be a non-empty list of joint indices; got "
+                    f"{active_joints!r}."
+                )
+            if limits is not None and (idx.min() < 0 or idx.max() >= limits.shape[0]):
+                raise ValueError(
+                    f"active_joints must index the {limits.shape[0]} joints; got {active_joints!r}."
+                )
+            self.active_joints = np.unique(idx)
 
     def solve(self, x, q) -> np.ndarray:
         """Joint target (n_joints,) reaching ``x`` (3,), starting from posture ``q``."""
         q = np.array(q, dtype=float)
-        lam2 = self.damping**2 * np.eye(3)
+        q0 = q.copy()
+        lam2, w2 = self.damping**2, self.posture_weight**2
+        act = self.active_joints
+        lim = self.joint_limits
         for _ in range(self.n_iter):
             p, J = self.model.position_and_jacobian(q)
-            dq = J.T @ np.linalg.solve(J @ J.T + lam2, x - p)
-            q = np.clip(q + dq, self._lo, self._hi)
+            if act is not None:
+                J = J[:, act]
+            r = x - p
+            if w2 == 0.0:
+                # 3 x 3 system: dq = J^T (J J^T + lambda^2 I)^-1 r
+                dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), r)
+            else:
+                pull = (q - q0) if act is None else (q - q0)[act]
+                A = J.T @ J + (lam2 + w2) * np.eye(J.shape[1])
+                dq = np.linalg.solve(A, J.T @ r - w2 * pull)
+            if act is None:
+                q = q + dq
+            else:
+                q[act] += dq
+            if lim is not None:
+                q = np.minimum(np.maximum(q, lim[:, 0]), lim[:, 1])
         return q
 
 

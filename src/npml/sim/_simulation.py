@@ -13,7 +13,44 @@ import numpy as np
 
 from ..utils import check_array_arg, check_option, check_scalar_arg
 
-__all__ = ["ArmSimulation", "KinematicModel"]
+__all__ = ["ArmSimulation", "KinematicModel", "render_available"]
+
+
+def _gl_problem() -> str | None:
+    """Why no offscreen context can be tried safely here (None: try it)."""
+    import os
+
+    try:
+        from mujoco.rendering.classic import gl_context
+    except ImportError:  # older layouts: let the renderer try
+        return None
+    backend = getattr(gl_context, "GLContext", None)
+    name = getattr(backend, "__module__", "")
+    if backend is None:
+        return "MuJoCo's OpenGL back end is disabled (MUJOCO_GL)"
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if name.endswith("glfw") and headless:
+        # GLFW without a display aborts the process instead of raising
+        return (
+            "MuJoCo chose the GLFW back end but there is no display (mujoco was imported "
+            "before npml.sim could choose EGL, or MUJOCO_GL=glfw)"
+        )
+    return None
+
+
+def render_available() -> bool:
+    """True where MuJoCo can make an offscreen OpenGL context (so ``rgb_array`` works)."""
+    if _gl_problem() is not None:
+        return False
+    try:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+        with mujoco.Renderer(m, 16, 16):
+            pass
+    except Exception:
+        return False
+    return True
 
 
 class KinematicModel:
@@ -248,10 +285,27 @@ class ArmSimulation:
         """Apply joint torques ``tau`` (clipped to the limits) for ``n_steps`` steps."""
         mj, m, d = self._mj, self.model, self.data
         lim = self.torque_limits
-        d.ctrl[:] = np.clip(tau, -lim, lim)  # what the motors can give
+        d.ctrl[:] = np.minimum(np.maximum(tau, -lim), lim)  # what the motors can give
         for _ in range(n_steps):
             mj.mj_step2(m, d)
             mj.mj_step1(m, d)
+
+    def render(self, width: int = 320, height: int = 240) -> np.ndarray:
+        """An RGB image (height, width, 3) of the current state from a fixed camera.
+
+        Needs an offscreen OpenGL context (headless Linux: EGL); raises ``RuntimeError``
+        where none can be made (see :func:`npml.envs.render_available`).
+        """
+        mj = self._mj
+        cam = mj.MjvCamera()
+        cam.lookat[:] = (0.3, 0.0, 0.15)
+        cam.distance, cam.azimuth, cam.elevation = 1.9, 135.0, -20.0
+        try:
+            with mj.Renderer(self.model, int(height), int(width)) as r:
+                r.update_scene(self.data, camera=cam)
+                return r.render().copy()
+        except Exception as exc:  # no GL context: say so plainly
+            raise RuntimeError(f"no offscreen OpenGL context for rendering ({exc}).") from exc
 
     def check_state(self) -> None:
         """Raise ``FloatingPointError`` if the simulation diverged (NaN or huge state)."""
