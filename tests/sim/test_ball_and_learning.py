@@ -169,6 +169,11 @@ def test_ramped_reference_velocity_and_phase():
     assert ref.angular_speed(20.0) == pytest.approx(2 * np.pi / 0.62)
     assert ref.angular_speed(1.0) == pytest.approx(2 * np.pi / 24.0)
     np.testing.assert_allclose(ref.position(0.0), CENTRE, atol=1e-15)  # grows from the centre
+    # the loop's scalar fast path is the vectorised curve
+    for shape in ("figure_eight", "circle", "trefoil"):
+        r = TaskReference(shape, period=3.0, ramp_in=2.0, start_period=10.0, speed_ramp=(1, 4))
+        for ti in (0.0, 0.5, 1.7, 3.9, 7.2):
+            np.testing.assert_allclose(r.position(ti), r.position(np.array([ti]))[0], atol=1e-14)
     with pytest.raises(ValueError, match="together"):
         TaskReference("circle", start_period=24.0)
     with pytest.raises(ValueError, match="speed_ramp"):

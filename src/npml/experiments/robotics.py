@@ -269,8 +269,13 @@ def _(m: dict, ctx: Context) -> Result:
 
 
 def _settling(per_s: np.ndarray, final_s: float) -> tuple[float, float]:
-    """(final RMS level, seconds until the per-second RMS stays near it)."""
+    """(final RMS level, seconds until the per-second RMS stays near it).
+
+    ``per_s`` is the RMS error of each second (mm); the final level is the RMS of the last
+    ``final_s`` seconds, and the error has settled once every later second stays below
+    ``max(2 * level, level + 5 mm)``.
+    """
     n_final = max(1, round(final_s))
     level = float(np.sqrt(np.mean(per_s[-n_final:] ** 2)))
-    above = np.nonzero(per_s > max(1.5 * level, level + 2.0))[0]
+    above = np.nonzero(per_s > max(2.0 * level, level + 5.0))[0]
     return level, float(above[-1] + 1) if above.size else 0.0

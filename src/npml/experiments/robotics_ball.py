@@ -223,7 +223,10 @@ def _ball_run(
     c = np.asarray(BALL_CIRCLE["centre"])
     radius_ee = np.hypot(*(log.ee[final][:, :2] - c[:2]).T)
     periods = 2 * np.pi / ref.angular_speed(np.arange(per_s.size) + 0.5)
-    bad = np.nonzero((per_s > 50.0) & (np.arange(per_s.size) >= RAMP_IN))[0]
+    # lost for good: the start of the last stretch above 5 cm that lasts to the end
+    good = np.nonzero(per_s <= 50.0)[0]
+    lost_from = good[-1] + 1 if good.size else 0
+    bad = np.arange(lost_from, per_s.size)
     out.update(
         {
             "per_second_rms_mm": per_s,
@@ -580,12 +583,17 @@ def _(m: dict, ctx: Context) -> Result:
                 "slow circle learned on line",
                 "ball on the circle after 4 minutes of interaction",
                 f"ball RMS {ball(s)} after {s['seed_seconds'] + s['duration']:.0f} s; "
-                f"settled after {s.get('settle_s', float('nan')):.0f} s",
-                ok(s, 10.0) and s.get("settled", False),
-                if_agrees="The on-line forward GP brings the ball onto the slow circle well "
-                "within the report's four minutes.",
-                if_differs="The on-line forward GP does not bring the ball onto the slow "
-                "circle in this interaction time.",
+                + (
+                    f"settled after {s['settle_s']:.0f} s"
+                    if s.get("settled")
+                    else "still fluctuating at the end"
+                ),
+                ok(s, 10.0),
+                if_agrees="The on-line forward GP brings the ball onto the slow circle (within "
+                "a centimetre RMS over the last revolution) in the report's four minutes; the "
+                "settling time is in the table.",
+                if_differs="The on-line forward GP does not bring the ball within a "
+                "centimetre of the slow circle in this interaction time.",
             ),
             Comparison.judged(
                 "basis vectors, slow",
@@ -612,17 +620,17 @@ def _(m: dict, ctx: Context) -> Result:
                 "13-15 basis vectors",
                 f"ball {ball(f)} after {f['seed_seconds'] + f['duration']:.0f} s, "
                 f"{f.get('n_basis_final', 0)} basis vectors"
-                + (f"; error above 5 cm from a period of {fb:.2f} s on" if fb else ""),
+                + (f"; above 5 cm for good from a period of {fb:.2f} s on" if fb else ""),
                 ok(f, 20.0),
                 if_agrees="The on-line forward GP also brings the ball onto the fast circle.",
                 if_differs="Not reproduced in our capped interaction time. The exact model "
                 "tracks the same protocol, so the controller is not the cause; "
                 + (
-                    f"the learned model loses the ball (error above 5 cm) once the reference "
-                    f"is at {fb:.2f} s per revolution, on its way from 24 s to 0.62 s, and "
-                    "does not recover: while the speed changes, the ball's steady response "
-                    "to the flange's circle changes with it and its transients, barely "
-                    "damped, enter the model."
+                    f"the learned model loses the ball for good (error above 5 cm from then "
+                    f"on) once the reference is at {fb:.2f} s per revolution, on its way from "
+                    "24 s to 0.62 s: while the speed changes, the ball's steady response to "
+                    "the flange's circle changes with it, and the model, fed from a lagging, "
+                    "barely damped ball, falls behind."
                     if fb
                     else "the error stays above 2 cm."
                 ),

@@ -59,7 +59,8 @@ def _analytic_run(arm: str, ref, duration: float, q0, every: int = 50):
     q_start = _reach(kin, ref.position(0.0), q0)
     sim.reset(q_start)
     ik = DampedLeastSquaresIK(kin, active_joints=_TRANSFER_JOINTS)
-    log = track(sim, ik, ctrl, ref.position, duration, record_every=every)
+    # the analytical controller at 100 Hz (the joint target interpolated at 500 Hz)
+    log = track(sim, ik, ctrl, ref.position, duration, ik_every=5, record_every=every)
     D = np.hstack([log.q[:, _TRANSFER_JOINTS], log.ee])
     return D, log, q_start
 

@@ -34,6 +34,30 @@ __all__ = [
 ]
 
 
+def _solve_spd3(A: np.ndarray, lam2: float, b: np.ndarray) -> np.ndarray:
+    """``(A + lam2 I)^-1 b`` for a symmetric 3 x 3 ``A`` (Cramer's rule: no LAPACK call
+    overhead on the loop's hot path; falls back to LAPACK when nearly singular)."""
+    a, bb, c = A[0, 0] + lam2, A[0, 1], A[0, 2]
+    d, e, f = A[1, 1] + lam2, A[1, 2], A[2, 2] + lam2
+    c00, c01, c02 = d * f - e * e, c * e - bb * f, bb * e - c * d
+    det = a * c00 + bb * c01 + c * c02
+    scale = abs(a) * abs(d) * abs(f)
+    if not det > 1e-12 * scale:
+        return np.linalg.solve(A + lam2 * np.eye(3), b)
+    c11, c12, c22 = a * f - c * c, bb * c - a * e, a * d - bb * bb
+    x0, x1, x2 = b[0], b[1], b[2]
+    return (
+        np.array(
+            [
+                c00 * x0 + c01 * x1 + c02 * x2,
+                c01 * x0 + c11 * x1 + c12 * x2,
+                c02 * x0 + c12 * x1 + c22 * x2,
+            ]
+        )
+        / det
+    )
+
+
 def _gains(value, name: str, n: int) -> np.ndarray:
     g = np.broadcast_to(check_array_arg(value, name, ndim=(0, 1)), (n,)).astype(float)
     if np.any(g < 0):
@@ -183,9 +207,11 @@ class DampedLeastSquaresIK:
             if act is not None:
                 J = J[:, act]
             r = x - p
-            if w2 == 0.0:
+            if w2 == 0.0 and J.shape[0] == 3:
                 # 3 x 3 system: dq = J^T (J J^T + lambda^2 I)^-1 r
-                dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), r)
+                dq = J.T @ _solve_spd3(J @ J.T, lam2, r)
+            elif w2 == 0.0:
+                dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(J.shape[0]), r)
             else:
                 pull = (q - q0) if act is None else (q - q0)[act]
                 A = J.T @ J + (lam2 + w2) * np.eye(J.shape[1])

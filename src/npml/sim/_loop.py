@@ -11,6 +11,7 @@ joint controller, and steps the physics; an optional ``on_tick`` callback sees e
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -162,6 +163,33 @@ class TaskReference:
         t = np.asarray(t, dtype=float)
         return 2 * np.pi * self._rate(t)[0]
 
+    def _position_scalar(self, t: float) -> np.ndarray:
+        """``position`` at one time without array overhead (the loop's hot path)."""
+        f1 = 1.0 / self.period
+        if self.speed_ramp is None:
+            revs = f1 * t
+        else:
+            f0 = 1.0 / self.start_period
+            a, b = self.speed_ramp
+            T = b - a
+            tau = min(max(t - a, 0.0), T)
+            integral = tau / 2 - T / (2 * math.pi) * math.sin(math.pi * tau / T)
+            revs = f0 * t + (f1 - f0) * (integral + max(t - b, 0.0))
+        size = self.size
+        if self.ramp_in > 0:
+            tau = min(max(t, 0.0), self.ramp_in)
+            size *= 0.5 - 0.5 * math.cos(math.pi * tau / self.ramp_in)
+        s = 2 * math.pi * revs
+        e1, e2 = self._e1, self._e2
+        if self.shape == "figure_eight":
+            return self.centre + size * (0.5 * math.sin(s) * e1 + 0.25 * math.sin(2 * s) * e2)
+        if self.shape == "circle":
+            return self.centre + size * (math.cos(s) * e1 + math.sin(s) * e2)
+        knot = np.array(
+            [math.sin(s) + 2 * math.sin(2 * s), math.cos(s) - 2 * math.cos(2 * s), -math.sin(3 * s)]
+        )
+        return self.centre + size * knot
+
     def _evaluate(self, t) -> tuple[np.ndarray, np.ndarray, bool]:
         t = np.asarray(t, dtype=float)
         tt = np.atleast_1d(t)
@@ -174,6 +202,8 @@ class TaskReference:
 
     def position(self, t) -> np.ndarray:
         """``x_d(t)``, shape (n, 3) for an array of times, (3,) for one time."""
+        if isinstance(t, float | int) and not isinstance(t, bool):
+            return self._position_scalar(float(t))
         x, _, one = self._evaluate(t)
         return x[0] if one else x
 
