@@ -5,7 +5,9 @@ posture (not chained), position only.  Solvers: roboticstoolbox-python's ``ikine
 ``DHRobot`` built from Barrett's DH table (the model-based peer; optional, extra ``peers``),
 npml's damped least squares with the exact model (``analytic_ik``), and the learned models
 of ``npml.robotics`` (JKSE, structured-output GP, FWGP) trained on kinematic babbling
-(uniform postures in a ±0.3 rad box around home; 2000 / 200 / 31 points).  Success: the
+(uniform postures in a ±0.3 rad box around home; 2000 / 200 / 31 points), each searched
+by L-BFGS-B on its energy; FWGP also by ``npml.sim.DampedLeastSquaresIK`` (50
+Levenberg-Marquardt steps on eq. 15 with the GP's exact Jacobian).  Success: the
 exact kinematics of the answer within 1 mm of the target.  Medians of ``--repeats`` runs of
 the whole target set, solvers interleaved in one process.
 
@@ -32,6 +34,7 @@ from npml.robotics import (
     analytic_ik,
     figure_eight,
 )
+from npml.sim import DampedLeastSquaresIK
 
 OUT = Path(__file__).parent / "results"
 HOME = np.array([0.0, 0.25, 0.0, 2.25, 0.0, -0.8, 0.0])
@@ -84,6 +87,13 @@ def main():
     ]:
         model.fit(Xd[:n], Qd[:n])
         solvers[f"{name} ({n} babbling points)"] = lambda x, m=model: m.solve(x, HOME)
+        if name == "FWGP":
+            # the same forward GP inverted by damped least squares (Levenberg-Marquardt
+            # steps on eq. 15), the local inversion of the simulated loop
+            lm = DampedLeastSquaresIK(model, damping=1e-2, n_iter=50, joint_limits=lim)
+            solvers[f"FWGP, damped least squares ({n} babbling points)"] = lambda x, s=lm: s.solve(
+                x, HOME
+            )
     times = {k: [] for k in solvers}
     answers = {}
     with threadpool_limits(limits=1):

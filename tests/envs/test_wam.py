@@ -92,3 +92,19 @@ def test_render_gives_an_image_or_a_clear_error():
         with pytest.raises(RuntimeError, match="OpenGL"):
             env.render()
     env.close()
+
+
+def test_ball_env_circle_radius():
+    # default: the 20 cm radius (the reading the fast setting can follow); the target
+    # observation lies on that circle
+    for radius in (None, 0.10):
+        kw = {} if radius is None else {"radius": radius}
+        env = gym.make("npml/WAMBallCircle-v0", **kw)
+        obs, _ = env.reset(seed=0)
+        target = obs[20:23]
+        centre = np.array(env.unwrapped.CENTRE)
+        expected = 0.20 if radius is None else radius
+        assert np.hypot(*(target - centre)[:2]) == pytest.approx(expected, abs=1e-9)
+        env.close()
+    with pytest.raises(ValueError, match="radius"):
+        gym.make("npml/WAMBallCircle-v0", radius=0.0)

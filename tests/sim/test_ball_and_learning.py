@@ -327,3 +327,28 @@ def test_render_gives_an_image_or_says_why():
     else:
         with pytest.raises(RuntimeError, match="OpenGL"):
             sim.render(64, 48)
+
+
+def test_home_pull_stays_in_the_null_space_and_stops_the_drift(kin):
+    q0 = HOME + 0.05
+    x = kin.forward_kinematics(q0) + np.array([0.003, -0.002, 0.001])
+    act = [0, 1, 2, 3]
+    plain = DampedLeastSquaresIK(kin, damping=1e-4, n_iter=1, active_joints=act)
+    pulled = DampedLeastSquaresIK(
+        kin, damping=1e-4, n_iter=1, active_joints=act, home=HOME, home_gain=0.5
+    )
+    d = pulled.solve(x, q0) - plain.solve(x, q0)
+    assert np.linalg.norm(d) > 1e-3  # the pull moves the joints ...
+    assert np.linalg.norm(kin.jacobian(q0) @ d) < 1e-6  # ... where the flange does not see it
+    # chained along a periodic target, plain damped least squares drifts along the
+    # self-motion of the arm; the pull keeps the posture near home
+    ref = TaskReference("circle", period=1.0, centre=(0.45, 0.0, 0.30), size=0.15)
+    plain = DampedLeastSquaresIK(kin, active_joints=act)
+    pulled = DampedLeastSquaresIK(kin, active_joints=act, home=HOME)
+    qa = qb = DampedLeastSquaresIK(kin, n_iter=200, active_joints=act).solve(
+        ref.position(0.0), HOME
+    )
+    for t in np.arange(1, 6001) * 0.01:  # 60 revolutions at 100 Hz
+        qa, qb = plain.solve(ref.position(t), qa), pulled.solve(ref.position(t), qb)
+    assert np.linalg.norm(kin.forward_kinematics(qb) - ref.position(60.0)) < 1e-3
+    assert np.abs(qb - HOME).max() < 0.6 < np.abs(qa - HOME).max()

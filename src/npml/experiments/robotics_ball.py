@@ -34,7 +34,9 @@ BALL_SEED = {"seconds": 10.0, "spread": 0.2, "hold": 1.0}
 #: Joints the local inversion moves (the wrist is held: its small flange motions only
 #: shake the ball); the inversion runs at 100 Hz, the computed torque at 500 Hz.
 BALL_JOINTS = [0, 1, 2, 3]
-BALL_IK = {"damping": 1e-2, "n_iter": 1, "ik_every": 5}
+#: The redundant joints are pulled back to HOME in the null space (1 s time constant), or
+#: over hundreds of revolutions the elbow swivels towards the joint limits.
+BALL_IK = {"damping": 1e-2, "n_iter": 1, "ik_every": 5, "home_gain": 0.01}
 #: The ball's pendulum period (s), 2 pi sqrt(L / g).
 PENDULUM_PERIOD = 2 * np.pi * np.sqrt(0.20 / 9.81)
 #: Phase-locked averaging of the training pairs: the phase interval (rad behind the current
@@ -47,12 +49,15 @@ MAX_PHASE_TOLERANCE = np.pi / 4
 RAMP_IN, SPEED_RAMP_START = 6.0, 8.0
 
 
-def _ball_reference(speed: str, ramp: float):
+def _ball_reference(speed, ramp: float):
+    """The ball's reference: "slow" (24 s), "fast" (speeding up to 0.62 s) or a constant
+    period (s) reached after the ramp-in."""
     from ..sim import TaskReference
 
     c, r = BALL_CIRCLE["centre"], BALL_CIRCLE["radius"]
-    if speed == "slow":
-        return TaskReference("circle", period=24.0, centre=c, size=r, ramp_in=RAMP_IN)
+    if speed == "slow" or not isinstance(speed, str):
+        period = 24.0 if speed == "slow" else float(speed)
+        return TaskReference("circle", period=period, centre=c, size=r, ramp_in=RAMP_IN)
     return TaskReference(
         "circle",
         period=0.62,
@@ -84,14 +89,16 @@ def _steady_flange(ref, t: np.ndarray) -> np.ndarray:
 
 def _ball_run(
     ctx: Context,
-    speed: str,
+    speed,
     learner_kind: str,
     duration: float,
     ramp: float,
     frames: int = 0,
+    seed_stream: str = "ball-seed",
 ) -> dict:
     """One tracking run: ``learner_kind`` "phase" (on-line GP on phase-locked averages),
-    "raw" (on-line GP on raw samples) or "oracle" (the exact steady-state model)."""
+    "raw" (on-line GP on raw samples) or "oracle" (the exact steady-state model); ``speed``
+    "slow", "fast" or a constant period (s)."""
     from sklearn.gaussian_process.kernels import RBF
     from sklearn.gaussian_process.kernels import ConstantKernel as C
 
@@ -130,7 +137,7 @@ def _ball_run(
             sim,
             ctrl,
             seed_s,
-            rng=ctx.rng("ball-seed"),  # the same seed motion for every run
+            rng=ctx.rng(seed_stream),  # the same seed motion for every run but the repeats
             spread=spread,
             hold=BALL_SEED["hold"],
             point="ball",
@@ -162,6 +169,8 @@ def _ball_run(
         n_iter=BALL_IK["n_iter"],
         active_joints=BALL_JOINTS,
         joint_limits=kin.joint_limits,
+        home=HOME,
+        home_gain=BALL_IK["home_gain"],
     )
     # frames of the last revolution (a film strip of the arm with the ball)
     n_ticks = round(duration / sim.dt)
@@ -214,8 +223,8 @@ def _ball_run(
     rate = round(1.0 / (log.t[1] - log.t[0]))
     whole = len(eb) // rate * rate
     per_s = np.sqrt(np.mean(eb[:whole].reshape(-1, rate) ** 2, axis=1))
-    final_s = 24.0 if speed == "slow" else 10.0
-    final_s = min(final_s, duration / 2)
+    final_s = {"slow": 24.0, "fast": 10.0}.get(speed, None) if isinstance(speed, str) else None
+    final_s = min(max(float(speed), 10.0) if final_s is None else final_s, duration / 2)
     level, settle = _settling(per_s, final_s)
     final = log.t >= duration - final_s
     flange = _steady_flange(ref, log.t[final][::10])
@@ -255,8 +264,28 @@ def _ball_run(
 
 #: Simulated seconds per run (quick, full); the report: 4 minutes slow, 20 minutes fast.
 _BALL_DURATIONS = {
-    "quick": {"slow": 48.0, "raw": 16.0, "fast": 40.0, "ramp": 20.0, "pivot": 20.0},
-    "full": {"slow": 240.0, "raw": 48.0, "fast": 300.0, "ramp": 60.0, "pivot": 40.0},
+    "quick": {
+        "slow": 48.0,
+        "raw": 16.0,
+        "fast": 40.0,
+        "ramp": 20.0,
+        "pivot": 20.0,
+        "sweep": (6.0, 3.0),
+        "sweep_s": 24.0,
+        "slow_repeats": 0,
+        "repeat_s": 48.0,
+    },
+    "full": {
+        "slow": 240.0,
+        "raw": 48.0,
+        "fast": 1200.0,
+        "ramp": 60.0,
+        "pivot": 40.0,
+        "sweep": (12.0, 6.0, 3.0, 1.5),
+        "sweep_s": 90.0,
+        "slow_repeats": 2,
+        "repeat_s": 120.0,
+    },
 }
 
 
@@ -305,8 +334,37 @@ def figure_three(ctx: Context) -> dict:
     runs = {}
     for speed, kind, dur, frames in ctx.progress(plan, "ball on a string"):
         runs[f"{speed}-{kind}"] = _ball_run(ctx, speed, kind, dur, D["ramp"], frames)
+    # the slow on-line run again from other seed motions: how much the result depends on
+    # the 10 s of babbling it starts from
+    repeats = []
+    for i in ctx.progress(range(D["slow_repeats"]), "slow repeats"):
+        run = _ball_run(
+            ctx, "slow", "phase", D["repeat_s"], D["ramp"], seed_stream=f"ball-seed-{i}"
+        )
+        repeats.append(
+            {
+                "rms_ball_final_mm": None if run.get("diverged") else run["rms_ball_final_mm"],
+                "n_basis_final": run.get("n_basis_final"),
+                "settle_s": run.get("settle_s") if run.get("settled") else None,
+            }
+        )
+    # where does on-line learning stop coping? constant speeds between the two settings
+    sweep = []
+    for period in ctx.progress(D["sweep"], "speed sweep"):
+        dur = RAMP_IN + D["sweep_s"]
+        row = {"period": period, "duration": dur}
+        for kind in ("phase", "oracle"):
+            # the exact model needs no learning time: a shorter run suffices
+            d = dur if kind == "phase" else RAMP_IN + min(D["sweep_s"], 30.0)
+            run = _ball_run(ctx, period, kind, d, D["ramp"])
+            row[kind] = None if run.get("diverged") else run["rms_ball_final_mm"]
+        sweep.append(row)
     return {
         "runs": runs,
+        "slow_repeats": repeats,
+        "sweep": sweep,
+        "sweep_s": D["sweep_s"],
+        "repeat_s": D["repeat_s"],
         "orbits": orbits,
         "gp": BALL_GP,
         "seed": BALL_SEED,
@@ -345,7 +403,7 @@ def _(m: dict, ctx: Context) -> Result:
         "slow-raw": "tab:purple",
         "fast-phase": "tab:red",
     }
-    fig, axes = plt.subplots(1, 4, figsize=(17, 4.2), layout="constrained")
+    fig, axes = plt.subplots(1, 5, figsize=(21, 4.2), layout="constrained")
     for ax, keys in zip(axes[:2], (["slow-phase"], ["fast-oracle", "fast-phase"]), strict=True):
         ax.plot(
             (c[0] + r0 * np.cos(th)) * 100,
@@ -410,6 +468,25 @@ def _(m: dict, ctx: Context) -> Result:
     axes[3].set_xlabel("interaction time (s)")
     axes[3].set_ylabel("basis vectors")
     axes[3].legend(fontsize=6, loc="lower right")
+    # ball error against the speed: the sweep at constant speed plus the two settings
+    sweep = m["sweep"]
+    s_runs = {"slow": runs["slow-phase"], "fast": runs["fast-phase"]}
+    o_runs = {"slow": runs["slow-oracle"], "fast": runs["fast-oracle"]}
+    periods = [24.0] + [w["period"] for w in sweep] + [0.62]
+
+    def _rms(run):
+        return None if run.get("diverged") else run.get("rms_ball_final_mm")
+
+    learned = [_rms(s_runs["slow"])] + [w["phase"] for w in sweep] + [_rms(s_runs["fast"])]
+    exact = [_rms(o_runs["slow"])] + [w["oracle"] for w in sweep] + [_rms(o_runs["fast"])]
+    for vals, col, lab in ((learned, "tab:red", "on-line GP"), (exact, "0.3", "exact model")):
+        pts = [(p, v) for p, v in zip(periods, vals, strict=True) if v is not None]
+        axes[4].loglog(*zip(*pts, strict=True), "o-", color=col, label=lab)
+    axes[4].axvline(m["pendulum_period_s"], color="0.6", ls=":", label="pendulum period")
+    axes[4].set_xlabel("seconds per revolution")
+    axes[4].set_ylabel("ball RMS, final window (mm)")
+    axes[4].invert_xaxis()
+    axes[4].legend(fontsize=6, loc="upper left")
     figures = {"ball_circle": fig}
     frames = runs["fast-oracle"].get("frames") or []
     still = runs["slow-phase"].get("frames") or []
@@ -484,6 +561,35 @@ def _(m: dict, ctx: Context) -> Result:
         return f"{run['rms_ball_final_mm']:.1f} mm"
 
     saddle = o10["drift_mm"] > 10 * max(o20["drift_mm"], 1.0)
+    reps = m.get("slow_repeats", [])
+    repeat_note = (
+        f" (other seed motions, {m.get('repeat_s', 0):.0f} s: "
+        + ", ".join(
+            "diverged"
+            if r["rms_ball_final_mm"] is None
+            else f"{r['rms_ball_final_mm']:.1f} mm, {r['n_basis_final']} basis vectors"
+            for r in reps
+        )
+        + ")"
+        if reps
+        else ""
+    )
+    held = [p for p, v in zip(periods, learned, strict=True) if v is not None and v < 10.0]
+    lost = [p for p, v in zip(periods, learned, strict=True) if v is None or v >= 10.0]
+    worst_exact = max(v for v in exact if v is not None)
+    speed_note = (
+        f"At constant speeds the on-line model holds the ball within 1 cm down to "
+        f"{min(held):g} s per revolution"
+        + (f" and loses it from {max(lost):g} s on" if lost else "")
+        + f"; the exact model holds it at every speed tried (at most {worst_exact:.1f} mm). "
+        if held
+        else f"The on-line model holds the ball within 1 cm at none of the speeds tried; the "
+        f"exact model at all of them (at most {worst_exact:.1f} mm). "
+    )
+    sweep_rows = [
+        [f"{p:g}", "-" if v is None else f"{v:.1f}", "-" if e is None else f"{e:.1f}"]
+        for p, v, e in zip(periods, learned, exact, strict=True)
+    ]
     summary = (
         f"At 0.62 s per revolution a ball on a 20 cm string cannot follow a circle of radius "
         f"10 cm: that steady orbit lies on the {o10['branch']} branch, and with the string's "
@@ -495,6 +601,7 @@ def _(m: dict, ctx: Context) -> Result:
         f"after {s['seed_seconds'] + s['duration']:.0f} s of interaction with "
         f"{s.get('n_basis_final', 0)} basis vectors; fast {ball(f)} after "
         f"{f['seed_seconds'] + f['duration']:.0f} s with {f.get('n_basis_final', 0)}. "
+        + speed_note
         + render_note
     )
     fb = f.get("breakdown_period_s")
@@ -534,8 +641,18 @@ def _(m: dict, ctx: Context) -> Result:
                 f"pendulum period, at most {m['max_phase_tolerance']:.2f} rad); raw samples: "
                 "every 10 ms. The "
                 f"fast reference speeds up from 24 s to 0.62 s per revolution over "
-                f"{m['speed_ramp_s']:.0f} s. Air drag 0.02 N s/m on the ball. Simulated "
-                "durations are capped by the time budget (the report: 4 and 20 minutes).",
+                f"{m['speed_ramp_s']:.0f} s. Air drag 0.02 N s/m on the ball. The full "
+                "setting runs the report's 4 (slow) and 20 (fast) minutes of tracking; the "
+                "oracles, the raw-sample run and the quick setting are capped (durations in "
+                "the table).",
+            ),
+            Table(
+                "Ball RMS over the final window against the speed: the on-line GP and the "
+                "exact model with the same controller (24 s and 0.62 s: the runs above; the "
+                f"others at constant speed for {m['sweep_s']:.0f} s (exact model: "
+                f"{min(m['sweep_s'], 30.0):.0f} s) after the 6 s ramp-in)",
+                ["s per revolution", "on-line GP (mm; - : diverged)", "exact model (mm)"],
+                sweep_rows,
             ),
             Table(
                 "Steady orbits of the ball at 0.62 s per revolution, and their stability "
@@ -582,16 +699,22 @@ def _(m: dict, ctx: Context) -> Result:
             Comparison.judged(
                 "slow circle learned on line",
                 "ball on the circle after 4 minutes of interaction",
-                f"ball RMS {ball(s)} after {s['seed_seconds'] + s['duration']:.0f} s; "
+                f"ball RMS {ball(s)} after {s['seed_seconds'] + s['duration']:.0f} s"
+                + repeat_note
+                + "; "
                 + (
                     f"settled after {s['settle_s']:.0f} s"
                     if s.get("settled")
                     else "still fluctuating at the end"
                 ),
-                ok(s, 10.0),
+                ok(s, 10.0)
+                and all(
+                    r["rms_ball_final_mm"] is not None and r["rms_ball_final_mm"] < 10.0
+                    for r in reps
+                ),
                 if_agrees="The on-line forward GP brings the ball onto the slow circle (within "
-                "a centimetre RMS over the last revolution) in the report's four minutes; the "
-                "settling time is in the table.",
+                "a centimetre RMS over the last revolution, from every seed motion tried) in "
+                "the report's four minutes; the settling time is in the table.",
                 if_differs="The on-line forward GP does not bring the ball within a "
                 "centimetre of the slow circle in this interaction time.",
             ),

@@ -58,7 +58,8 @@ def _analytic_run(arm: str, ref, duration: float, q0, every: int = 50):
     sim, kin, ctrl = _arm_parts(arm)
     q_start = _reach(kin, ref.position(0.0), q0)
     sim.reset(q_start)
-    ik = DampedLeastSquaresIK(kin, active_joints=_TRANSFER_JOINTS)
+    # (the redundant joint is pulled back to the start posture, so it does not drift)
+    ik = DampedLeastSquaresIK(kin, active_joints=_TRANSFER_JOINTS, home=q_start)
     # the analytical controller at 100 Hz (the joint target interpolated at 500 Hz)
     log = track(sim, ik, ctrl, ref.position, duration, ik_every=5, record_every=every)
     D = np.hstack([log.q[:, _TRANSFER_JOINTS], log.ee])
@@ -369,6 +370,7 @@ def figure_five(ctx: Context) -> dict:
             n_iter=1,
             active_joints=_TRANSFER_JOINTS,
             joint_limits=kin.joint_limits,
+            home=q_start,
         )
         learner = None
         if online:

@@ -31,7 +31,7 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin, clone
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, WhiteKernel
 from sklearn.svm import OneClassSVM
 from sklearn.utils._available_if import available_if
 from sklearn.utils._param_validation import Interval
@@ -418,6 +418,22 @@ class StructuredOutputGPIK(_JointDataIK):
         return self._rbf_energy_grad(x, v, 1.0 / self.length_scale**2)
 
 
+def _rbf_parameters(kernel) -> tuple[float, np.ndarray] | None:
+    """(amplitude, length scales) of ``RBF``, ``c * RBF`` or ``RBF * c``; else None."""
+    amp, k = 1.0, kernel
+    if isinstance(k, Product):
+        a, b = k.k1, k.k2
+        if isinstance(a, ConstantKernel) and isinstance(b, RBF):
+            amp, k = float(a.constant_value), b
+        elif isinstance(b, ConstantKernel) and isinstance(a, RBF):
+            amp, k = float(b.constant_value), a
+        else:
+            return None
+    if not isinstance(k, RBF):
+        return None
+    return amp, np.atleast_1d(np.asarray(k.length_scale, dtype=float))
+
+
 def _default_forward_gp(n_joints: int) -> GaussianProcessRegressor:
     kernel = ConstantKernel(0.1, (1e-4, 1e2)) * RBF(np.ones(n_joints), (1e-2, 1e2)) + WhiteKernel(
         1e-6, (1e-8, 1e-2)
@@ -518,12 +534,20 @@ class ForwardModelIK(_EnergyIK):
         # The forward model's mean as a kernel expansion, read whenever the model changes
         # (fit, partial_fit): one kernel evaluation then gives f(q) and df/dq.
         self._expansion = None
+        self._rbf = None
         try:
             expansion = kernel_expansion(self.forward_model_)
             check_supported_kernel(expansion[0])
         except (TypeError, ValueError):
             return
         self._expansion = expansion
+        kernel, centres, w, scale, offset, _ = expansion
+        rbf = _rbf_parameters(kernel)
+        if rbf is not None:
+            # the loop's hot path: the (amplitude * RBF) expansion in closed form, with the
+            # output scale folded into the weights
+            amp, ls = rbf
+            self._rbf = (centres / ls, ls, amp * w * scale, self.x_mean_ + offset)
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The forward model's mean ``f(q)`` and its Jacobian ``df/dq`` at one posture.
@@ -550,6 +574,14 @@ class ForwardModelIK(_EnergyIK):
 
     def _forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean (n_task,) and Jacobian (n_task, n_joints) at one posture of shape (1, n)."""
+        rbf = getattr(self, "_rbf", None)
+        if rbf is not None:
+            C, ls, W, base = rbf
+            D = q[0] / ls - C  # (m, n) scaled differences
+            k = np.exp(-0.5 * np.einsum("ij,ij->i", D, D))  # (m,)
+            kw = k[:, None] * W  # (m, n_task)
+            # d k / d q = -k (q - c) / ls^2
+            return base + kw.sum(0), -(kw.T @ D) / ls
         expansion = getattr(self, "_expansion", None)
         if expansion is not None:
             kernel, centres, w, scale, offset, _ = expansion

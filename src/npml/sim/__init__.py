@@ -2,8 +2,11 @@
 
 Models built in code with ``mujoco.MjSpec`` (the Barrett WAM with Barrett's DH kinematics
 and SimuRLacra's inertias, the stand-in source arm of the transfer experiments, the ball on
-a 20 cm string), joint controllers (computed torque, PD), the analytical task-space
-controller, and a fixed-rate control loop in which learned models drive the arm.
+a 20 cm string), joint controllers (computed torque, PD), local inversion of any forward
+model by damped least squares (the analytical task-space controller with the arm's own
+model), exact models of the ball on the string (quasi-static and whirled), a fixed-rate
+control loop in which learned models drive the arm, and an on-line learner that feeds a
+forward model from that loop.
 """
 
 import os as _os

@@ -35,8 +35,9 @@ __all__ = [
 
 
 def _solve_spd3(A: np.ndarray, lam2: float, b: np.ndarray) -> np.ndarray:
-    """``(A + lam2 I)^-1 b`` for a symmetric 3 x 3 ``A`` (Cramer's rule: no LAPACK call
-    overhead on the loop's hot path; falls back to LAPACK when nearly singular)."""
+    """``(A + lam2 I)^-1 b`` for a symmetric 3 x 3 ``A`` and ``b`` of shape (3,) or (3, k)
+    (Cramer's rule: no LAPACK call overhead on the loop's hot path; falls back to LAPACK
+    when nearly singular)."""
     a, bb, c = A[0, 0] + lam2, A[0, 1], A[0, 2]
     d, e, f = A[1, 1] + lam2, A[1, 2], A[2, 2] + lam2
     c00, c01, c02 = d * f - e * e, c * e - bb * f, bb * e - c * d
@@ -132,7 +133,10 @@ class DampedLeastSquaresIK:
 
     ``dq = argmin ||x - f(q) - J dq||^2 + lambda^2 ||dq||^2 + w^2 ||q + dq - q_0||^2``,
 
-    over the ``active_joints`` only (the others stay where they are).
+    over the ``active_joints`` only (the others stay where they are).  With ``home`` the
+    step also moves a fraction ``home_gain`` of the way back to ``home`` inside the null
+    space of ``J`` (the damped pseudo-inverse's projector), so that a periodic target does
+    not let the redundant joints drift over many revolutions.
 
     Parameters
     ----------
@@ -151,6 +155,11 @@ class DampedLeastSquaresIK:
     joint_limits : array-like of shape (n_joints, 2) or None, default=None
         Limits the answer is clipped to; None takes ``model.joint_limits`` where the
         model has them.
+    home : array-like of shape (n_joints,) or None, default=None
+        The posture the redundant joints are pulled to (None: no pull).
+    home_gain : float, default=0.01
+        Fraction of the way to ``home`` moved per step in the null space (0.01 at 100 Hz:
+        a one-second time constant).
     """
 
     def __init__(
@@ -162,6 +171,8 @@ class DampedLeastSquaresIK:
         active_joints=None,
         posture_weight: float = 0.0,
         joint_limits=None,
+        home=None,
+        home_gain: float = 0.01,
     ):
         if not callable(getattr(model, "position_and_jacobian", None)):
             raise ValueError(
@@ -180,6 +191,8 @@ class DampedLeastSquaresIK:
                     f"shape {limits.shape}."
                 )
         self.joint_limits = limits
+        self.home = None if home is None else check_array_arg(home, "home", ndim=1)
+        self.home_gain = check_scalar_arg(home_gain, "home_gain", low=0.0, high=1.0)
         if active_joints is None:
             self.active_joints = None
         else:
@@ -207,15 +220,28 @@ class DampedLeastSquaresIK:
             if act is not None:
                 J = J[:, act]
             r = x - p
+            back = None
+            if self.home is not None:
+                back = self.home_gain * (self.home - q)
+                back = back if act is None else back[act]
             if w2 == 0.0 and J.shape[0] == 3:
-                # 3 x 3 system: dq = J^T (J J^T + lambda^2 I)^-1 r
-                dq = J.T @ _solve_spd3(J @ J.T, lam2, r)
+                # 3 x 3 system: dq = J^T (J J^T + lambda^2 I)^-1 r, and the pull home with
+                # what the task would see removed, z - J^T (J J^T + lambda^2 I)^-1 J z
+                if back is None:
+                    dq = J.T @ _solve_spd3(J @ J.T, lam2, r)
+                else:
+                    sol = _solve_spd3(J @ J.T, lam2, np.stack([r, J @ back], axis=1))
+                    dq = J.T @ (sol[:, 0] - sol[:, 1]) + back
+                back = None
             elif w2 == 0.0:
                 dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(J.shape[0]), r)
             else:
                 pull = (q - q0) if act is None else (q - q0)[act]
                 A = J.T @ J + (lam2 + w2) * np.eye(J.shape[1])
                 dq = np.linalg.solve(A, J.T @ r - w2 * pull)
+            if back is not None:
+                A = J @ J.T + lam2 * np.eye(J.shape[0])
+                dq = dq + back - J.T @ np.linalg.solve(A, J @ back)
             if act is None:
                 q = q + dq
             else:
