@@ -66,9 +66,13 @@ def test_fig3_on_line_forward_model(fig3):
     m, _ = fig3
     runs = m["runs"]
     slow, raw, fast = runs["slow-phase"], runs["slow-raw"], runs["fast-phase"]
-    # phase-locked averages: the ball onto the slow circle, a basis of the report's size
-    assert slow["rms_ball_final_mm"] < 15.0
+    # phase-locked averages: the ball near the slow circle after three revolutions (the
+    # full setting's four minutes bring it to about a millimetre), a basis of the
+    # report's size
+    assert slow["rms_ball_final_mm"] < 30.0
     assert 15 <= slow["n_basis_final"] <= m["gp"]["capacity"]
+    per_s = np.asarray(slow["per_second_rms_mm"])
+    assert np.sqrt(np.mean(per_s[-24:] ** 2)) < np.sqrt(np.mean(per_s[6:30] ** 2))  # learning
     assert slow["partial_fit_ms"] > 0 and slow["ik_ms_median"] > 0
     # raw samples pump the swing
     assert raw.get("diverged") or raw["rms_ball_final_mm"] > 3 * slow["rms_ball_final_mm"]

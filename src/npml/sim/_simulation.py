@@ -296,10 +296,13 @@ class ArmSimulation:
         Needs an offscreen OpenGL context (headless Linux: EGL); raises ``RuntimeError``
         where none can be made (see :func:`npml.envs.render_available`).
         """
+        problem = _gl_problem()
+        if problem is not None:  # GLFW without a display aborts instead of raising
+            raise RuntimeError(f"no offscreen OpenGL context for rendering ({problem}).")
         mj = self._mj
         cam = mj.MjvCamera()
-        cam.lookat[:] = (0.3, 0.0, 0.15)
-        cam.distance, cam.azimuth, cam.elevation = 1.9, 135.0, -20.0
+        cam.lookat[:] = (0.35, 0.0, 0.2)
+        cam.distance, cam.azimuth, cam.elevation = 1.5, 135.0, -15.0
         try:
             with mj.Renderer(self.model, int(height), int(width)) as r:
                 r.update_scene(self.data, camera=cam)
