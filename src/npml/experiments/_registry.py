@@ -264,7 +264,7 @@ SECTION_MODULES: dict[str, tuple[str, ...]] = {
         "npml.experiments.robotics_ball",
         "npml.experiments.robotics_transfer",
     ),
-    "input-noise": ("npml.experiments.input_noise",),
+    "input-noise": ("npml.experiments.input_noise", "npml.experiments.input_noise_table"),
     "hashing": ("npml.experiments.hashing",),
     "semi-supervised": ("npml.experiments.semi_supervised",),
 }
