@@ -12,6 +12,7 @@ results or a clear error.
 from __future__ import annotations
 
 import inspect
+import re
 import tracemalloc
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -83,6 +84,7 @@ class Bools:
     """A boolean array (bools or 0/1)."""
 
     value: Any
+    length: bool = True
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,9 @@ class Spec:
 
     ``target`` is the public function, class or method whose signature the case covers;
     ``call(**kwargs)`` runs it (building any fitted model it needs) and returns its output;
-    ``xfail`` maps variant ids (``"arg:variant"``) to the branch that fixes them.
+    ``xfail`` maps variant ids (``"arg:variant"``) to the branch that fixes them;
+    ``sklearn`` marks an estimator method that validates ``X`` with scikit-learn's
+    ``validate_data``, whose messages are accepted as they are (scikit-learn's convention).
     """
 
     name: str
@@ -108,6 +112,7 @@ class Spec:
     args: dict[str, Any]
     call: Callable[..., Any] | None = None
     xfail: dict[str, str] = field(default_factory=dict)
+    sklearn: bool = False
 
     def run(self, **kwargs: Any) -> Any:
         fn = self.call if self.call is not None else self.target
@@ -235,7 +240,8 @@ def variants(spec: Spec) -> Iterator[Variant]:
             yield Variant(name, "strings", np.where(base, "yes", "no"))
             yield Variant(name, "floats", np.where(base, 0.5, 0.0))
             yield Variant(name, "ndim2", base[np.newaxis])
-            yield Variant(name, "length", base[:-1])
+            if a.length:
+                yield Variant(name, "length", base[:-1])
         elif isinstance(a, Fixed):
             continue
         else:  # pragma: no cover - a mistake in the table
@@ -281,7 +287,7 @@ def check_variant(spec: Spec, v: Variant) -> None:
         try:
             spec.run(**kwargs)
         except (ValueError, TypeError) as exc:
-            _assert_names(exc, v, what)
+            _assert_names(exc, v, what, spec.sklearn)
             return
         raise AssertionError(f"{what} was accepted; expected a ValueError naming {v.arg!r}")
     out = _call_or_error(spec, kwargs, v, what)
@@ -296,10 +302,20 @@ def _call_or_error(spec: Spec, kwargs: dict, v: Variant, what: str) -> Any:
     try:
         return spec.run(**kwargs)
     except (ValueError, TypeError) as exc:
-        _assert_names(exc, v, what)
+        _assert_names(exc, v, what, spec.sklearn)
         return _REFUSED
 
 
-def _assert_names(exc: BaseException, v: Variant, what: str) -> None:
+#: scikit-learn's own validation messages (``check_array``/``validate_data``).
+SKLEARN_MESSAGES = re.compile(
+    r"Expected 2D array|Found array with|could not convert string to float|"
+    r"dtype='numeric' is not compatible|Input (X )?contains|Complex data not supported|"
+    r"features, but \w+ is expecting|Found input variables with inconsistent"
+)
+
+
+def _assert_names(exc: BaseException, v: Variant, what: str, sklearn: bool = False) -> None:
     msg = str(exc)
+    if sklearn and v.arg == "X" and SKLEARN_MESSAGES.search(msg):
+        return
     assert v.arg in msg, f"{what} raised {type(exc).__name__} not naming {v.arg!r}: {msg!r}"

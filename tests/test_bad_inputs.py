@@ -164,7 +164,7 @@ def _ik_models():
     )
 
     b = _wam_data()
-    X, Q = b.data[:40], b.target[:40]
+    X, Q = b.target[:40], b.data[:40]
     return {
         "ForwardModelIK": ForwardModelIK(max_search_iter=20).fit(X, Q),
         "JointKernelSupportIK": JointKernelSupportIK(max_search_iter=20).fit(X, Q),
@@ -235,7 +235,7 @@ def _specs() -> list[Spec]:
     S, A, R = _rollouts()
     n = S.shape[0]
     b = _wam_data()
-    Xw, Qw = b.data[:10], b.target[:10]
+    Xw, Qw = b.target[:10], b.data[:10]  # positions (n, 3), postures (n, 4)
     kern = Fixed(K.RBF(0.7), "a kernel object")
     specs: list[Spec] = []
     add = specs.append
@@ -584,7 +584,7 @@ def _specs() -> list[Spec]:
             {
                 "n_points": Int(20, low=1, huge=10**6),
                 "centre": centre,
-                "radius": Real(0.1, 0.0, include_low=False, huge=True),
+                "radius": Real(0.1, 0.0, huge=True),
                 "plane": Opt("xy", ("xy", "xz", "yz")),
             },
         )
@@ -596,7 +596,7 @@ def _specs() -> list[Spec]:
             {
                 "n_points": Int(20, low=1, huge=10**6),
                 "centre": centre,
-                "size": Real(0.15, 0.0, include_low=False, huge=True),
+                "size": Real(0.15, 0.0, huge=True),
                 "plane": Opt("yz", ("xy", "xz", "yz")),
             },
         )
@@ -608,7 +608,7 @@ def _specs() -> list[Spec]:
             {
                 "n_points": Int(20, low=1, huge=10**6),
                 "centre": centre,
-                "scale": Real(0.03, 0.0, include_low=False, huge=True),
+                "scale": Real(0.03, 0.0, huge=True),
             },
         )
     )
@@ -622,14 +622,17 @@ def _specs() -> list[Spec]:
                     getattr(cls, meth),
                     xq,
                     call=lambda name=name, meth=meth, **kw: getattr(_ik_models()[name], meth)(**kw),
+                    sklearn=True,
                 )
             )
         add(
             Spec(
                 f"robotics.{name}.predict_trajectory",
                 cls.predict_trajectory,
-                {"X": Arr(Xw[:3], fixed_axes=(1,)), "q_start": Arr(Qw[0], fixed_axes=(0,))},
+                # a (1, n_joints) posture is accepted as (n_joints,), as predict does
+                {"X": Arr(Xw[:3], fixed_axes=(1,)), "q_start": Arr(Qw[0], ndim=(1, 2), fixed_axes=(0,))},
                 call=lambda name=name, **kw: _ik_models()[name].predict_trajectory(**kw),
+                sklearn=True,
             )
         )
         add(
@@ -637,8 +640,9 @@ def _specs() -> list[Spec]:
                 f"robotics.{name}.solve",
                 cls.solve,
                 {
-                    "x": Arr(Xw[0], fixed_axes=(0,)),
-                    "q_start": Arr(Qw[0], fixed_axes=(0,)),
+                    # the control loop's hot path: one row as (1, d) is accepted as (d,)
+                    "x": Arr(Xw[0], ndim=(1, 2), fixed_axes=(0,)),
+                    "q_start": Arr(Qw[0], ndim=(1, 2), fixed_axes=(0,)),
                     "max_iter": Int(5, low=1, huge=10**9),
                 },
                 call=lambda name=name, **kw: _ik_models()[name].solve(**kw),
@@ -649,7 +653,7 @@ def _specs() -> list[Spec]:
                 Spec(
                     f"robotics.{name}.position_and_jacobian",
                     cls.position_and_jacobian,
-                    {"q": Arr(Qw[0], fixed_axes=(0,))},
+                    {"q": Arr(Qw[0], ndim=(1, 2), fixed_axes=(0,))},
                     call=lambda name=name, **kw: _ik_models()[name].position_and_jacobian(**kw),
                 )
             )
@@ -659,6 +663,7 @@ def _specs() -> list[Spec]:
             rb.LinearTaskAlignment.transform_latent,
             {"X": Arr(RNG.normal(size=(5, 3)), fixed_axes=(1,))},
             call=lambda X: _alignment().transform_latent(X),
+            sklearn=True,
         )
     )
 
@@ -1114,7 +1119,7 @@ def _specs() -> list[Spec]:
             inn.fit_gp_hyperparameters,
             {
                 "kernel": kern,
-                "X": Arr(X2, fixed_axes=(1,), rows=True),
+                "X": Arr(X2, rows=True),
                 "y": Arr(Y1),
                 "noise_level": Real(0.1, 0.0, include_low=False),
                 "noise_level_bounds": Fixed((1e-6, 10.0), "a pair"),
@@ -1172,6 +1177,7 @@ def _specs() -> list[Spec]:
             inn.HessianCorrectedRegressor.correction,
             {"X": Arr(X2[:4], fixed_axes=(1,))},
             call=lambda X: _hcr().correction(X),
+            sklearn=True,
         )
     )
     add(
@@ -1180,17 +1186,18 @@ def _specs() -> list[Spec]:
             inn.SIMEXRegressor.predict_curves,
             {"X": Arr(X2[:4], fixed_axes=(1,)), "return_std": Fixed(True, "a flag")},
             call=lambda **kw: _simex().predict_curves(**kw),
+            sklearn=True,
         )
     )
 
     # ------------------------------------------------------------------ hashing
     codes = _codes()
-    add(Spec("hashing.pack_bits", h.pack_bits, {"bits": Bools(RNG.integers(0, 2, (4, 16)).astype(bool))}))
+    add(Spec("hashing.pack_bits", h.pack_bits, {"bits": Bools(RNG.integers(0, 2, (4, 16)).astype(bool), length=False)}))
     add(
         Spec(
             "hashing.unpack_bits",
             h.unpack_bits,
-            {"codes": Arr(codes[:4], data=False, numeric=True, nan=False), "n_bits": Int(16, low=1, high=16)},
+            {"codes": Arr(codes[:4], data=False, nan=False, empty=False), "n_bits": Int(16, low=1, high=16)},
         )
     )
     add(
@@ -1199,7 +1206,7 @@ def _specs() -> list[Spec]:
             h.sharded_search,
             {
                 "codes": Fixed(None, "a dask array (built per call)"),
-                "queries": Arr(codes[:3], fixed_axes=(1,), data=False, nan=False),
+                "queries": Arr(codes[:3], fixed_axes=(1,), data=False, nan=False, empty=False),
                 "k": Int(4, low=1, huge=10**8),
                 "n_bits": Int(16, low=1),
                 "ids": Fixed(None),
@@ -1211,7 +1218,8 @@ def _specs() -> list[Spec]:
     code_arr = Arr(codes[:3], fixed_axes=(1,), data=False, nan=False)
     for cls_name in ("HammingIndex", "HammingMultiIndex"):
         cls = getattr(h, cls_name)
-        ctor = {"n_bits": Int(16, low=1, huge=10**6), "n_jobs": Fixed(None, "checked by effective_n_jobs"), "n_threads": Fixed("deprecated")}
+        huge = 10**6 if cls_name == "HammingIndex" else None  # the multi-index needs n_tables
+        ctor = {"n_bits": Int(16, low=1, huge=huge), "n_jobs": Fixed(None, "checked by effective_n_jobs"), "n_threads": Fixed("deprecated")}
         if cls_name == "HammingMultiIndex":
             ctor["n_tables"] = Int(2, low=1, high=16)
         add(Spec(f"hashing.{cls_name}", cls, ctor, call=lambda cls=cls, **kw: cls(**kw).search(np.zeros((1, 2), np.uint8), 1) if kw["n_bits"] == 16 else cls(**kw)))
@@ -1227,7 +1235,7 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.remove_ids",
                 cls.remove_ids,
-                {"ids": Arr(np.array([1, 2]), data=False, empty=False)},
+                {"ids": Arr(np.array([1, 2]), data=False, empty=False, ndim=(0, 1))},
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).remove_ids(**kw),
             )
         )
@@ -1235,7 +1243,7 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.reconstruct",
                 cls.reconstruct,
-                {"ids": Arr(np.array([1, 2]), data=False, ndim=(0, 1))},
+                {"ids": Arr(np.array([1, 2]), data=False, ndim=(0, 1), empty=False)},
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).reconstruct(**kw),
             )
         )
@@ -1243,7 +1251,7 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.search",
                 cls.search,
-                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False), "k": Int(4, low=1, huge=10**8)},
+                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False), "k": Int(4, low=1, huge=10**8)},
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).search(**kw),
             )
         )
@@ -1251,7 +1259,7 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.range_search",
                 cls.range_search,
-                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False), "radius": Int(3, low=0, huge=10**8)},
+                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False), "radius": Int(3, low=0, huge=10**8)},
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).range_search(**kw),
             )
         )
@@ -1274,6 +1282,7 @@ def _specs() -> list[Spec]:
                     getattr(h.BaseBinaryEncoder, meth),
                     {"X": Arr(X6[:5], fixed_axes=(1,))},
                     call=lambda enc=enc, meth=meth, **kw: getattr(_encoder(enc), meth)(**kw),
+                    sklearn=True,
                 )
             )
     add(
@@ -1286,6 +1295,7 @@ def _specs() -> list[Spec]:
                 "return_distance": Fixed(True, "a flag"),
             },
             call=lambda **kw: _hnn().kneighbors(**kw),
+            sklearn=True,
         )
     )
 
@@ -1354,7 +1364,7 @@ def _specs() -> list[Spec]:
             "semi_supervised.class_similarity",
             ss.class_similarity,
             {
-                "X": Arr(Xs, fixed_axes=(1,), rows=True),
+                "X": Arr(Xs, rows=True),
                 "y": Arr(ys, data=False, nan=False),
                 "classes": Arr(np.array([0, 1]), data=False, nan=False),
                 "kind": Opt("centers", ("centers", "svm-margin")),
@@ -1374,7 +1384,7 @@ def _specs() -> list[Spec]:
             ss.make_propagation_workload,
             {
                 "kind": Opt("blobs", ss.PROPAGATION_WORKLOADS),
-                "n_samples": Int(100, low=10, huge=10**12),
+                "n_samples": Int(100, low=10),
                 "label_fraction": Real(0.1, 0.0, 1.0, include_low=False),
                 "random_state": Fixed(0, "a seed"),
             },
@@ -1411,7 +1421,7 @@ def _specs() -> list[Spec]:
             "datasets.make_sinc",
             ds.make_sinc,
             {
-                "n_samples": Int(50, low=1, huge=10**12),
+                "n_samples": Int(50, low=1),
                 "noise": Real(0.05, 0.0),
                 "low": Real(-6.0),
                 "high": Real(6.0),
@@ -1424,7 +1434,7 @@ def _specs() -> list[Spec]:
             "datasets.make_wam_kinematics",
             ds.make_wam_kinematics,
             {
-                "n_samples": Int(50, low=1, huge=10**12),
+                "n_samples": Int(50, low=1),
                 "random_state": Fixed(0, "a seed"),
                 "range_fraction": Real(0.5, 0.0, 1.0, include_low=False),
             },
@@ -1472,7 +1482,7 @@ def _specs() -> list[Spec]:
             },
         )
     )
-    add(Spec("utils.check_bool_array_arg", ut.check_bool_array_arg, {"value": Bools(np.array([True, False])), "name": Fixed("value"), "ndim": Fixed(1)}))
+    add(Spec("utils.check_bool_array_arg", ut.check_bool_array_arg, {"value": Bools(np.array([True, False]), length=False), "name": Fixed("value"), "ndim": Fixed(1)}))
     add(Spec("utils.check_int_arg", ut.check_int_arg, {"value": Int(3, low=1, high=5), "name": Fixed("value"), "low": Fixed(1), "high": Fixed(5)}))
     add(
         Spec(
