@@ -568,9 +568,9 @@ def _specs() -> list[Spec]:
             rb.analytic_ik,
             {
                 "robot": Fixed(wam, "a robot object"),
-                "X": Arr(Xw[:2], fixed_axes=(1,)),
+                "X": Arr(Xw[:2] / 1000.0, ndim=(1, 2), fixed_axes=(1,)),
                 "q_start": Arr(HOME, fixed_axes=(0,)),
-                "damping": Real(1e-3, 0.0, include_low=False),
+                "damping": Real(1e-3, 0.0),
                 "n_steps": Int(5, low=1),
                 "tol": Real(1e-7, 0.0),
             },
@@ -1412,6 +1412,7 @@ def _specs() -> list[Spec]:
                 "labelled": Bools(np.arange(30) % 5 == 0),
             },
             call=lambda **kw: ss.LaplacianRLS(n_neighbors=3).fit_targets(**kw).decision_function(Xs[:3]),
+            sklearn=True,
         )
     )
 

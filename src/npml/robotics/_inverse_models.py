@@ -37,6 +37,7 @@ from sklearn.utils._available_if import available_if
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..utils import check_array_arg, check_same_length
 from ..gaussian_process import (
     check_supported_kernel,
     kernel_derivatives,
@@ -71,6 +72,23 @@ def _atomic(model):
         model.__dict__.clear()
         model.__dict__.update(saved)
         raise
+
+
+def _vector(value, name: str) -> np.ndarray:
+    """One row as a flat float vector (a (1, d) row is accepted), with cheap checks only:
+    the control loop calls this once per tick."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers; got {value!r:.60}.") from None
+    if v.ndim > 2 or (v.ndim == 2 and v.shape[0] != 1):
+        raise ValueError(f"{name} must be one row of shape (d,) or (1, d); got {v.shape}.")
+    v = v.reshape(-1)
+    if v.size and float(np.max(np.abs(v))) > _MAX_ABS:  # NaN: callers check finiteness
+        raise ValueError(
+            f"{name} has entries above {_MAX_ABS:.0e} in magnitude; rescale the data."
+        )
+    return v
 
 
 def _scale(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -163,17 +181,22 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         E : ndarray of shape (n,)
         """
-        check_is_fitted(self)
-        X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         return np.array([self._energy_grad(x, v)[0] for x, v in zip(X, V, strict=True)])
 
-    def energy_gradient(self, X, Q) -> np.ndarray:
-        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+    def _check_pairs(self, X, Q) -> tuple[np.ndarray, np.ndarray]:
+        """Validated positions ``X`` (n, d) and postures ``Q`` (n, n_joints), row-paired."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        Q = check_array_arg(Q, "Q", shape=(None, self.n_joints_), max_abs=_MAX_ABS)
+        _check_magnitude(X, "X")
+        check_same_length(X=X, Q=Q)
+        return X, Q
+
+    def energy_gradient(self, X, Q) -> np.ndarray:
+        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         G = np.array([self._energy_grad(x, v)[1] for x, v in zip(X, V, strict=True)])
         return G / self.q_scale_
@@ -196,6 +219,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             starts = self._nearest_postures(X)
@@ -221,6 +245,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             start = self._nearest_postures(X[:1])[0]
@@ -250,8 +275,8 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         q : ndarray of shape (n_joints,)
         """
         check_is_fitted(self)
-        x = np.asarray(x, dtype=float).reshape(-1)
-        q = np.asarray(q_start, dtype=float).reshape(-1)
+        x = _vector(x, "x")
+        q = _vector(q_start, "q_start")
         if x.size != self.n_features_in_ or not np.all(np.isfinite(x)):
             raise ValueError(
                 f"x must hold {self.n_features_in_} finite task coordinates; got shape "
@@ -271,7 +296,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return self.Q_train_[np.argmin(d2, axis=1)]
 
     def _check_start(self, q_start) -> np.ndarray:
-        q = np.asarray(q_start, dtype=float).ravel()
+        q = _vector(q_start, "q_start")
         if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
             raise ValueError(
                 f"q_start must hold {self.n_joints_} finite joint angles; got {q_start!r}."
@@ -565,7 +590,7 @@ class ForwardModelIK(_EnergyIK):
         J : ndarray of shape (n_task_dims, n_joints)
         """
         check_is_fitted(self)
-        q = np.asarray(q, dtype=float).reshape(-1)
+        q = _vector(q, "q")
         if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
             raise ValueError(
                 f"q must hold {self.n_joints_} finite joint angles; got shape {np.shape(q)}."

@@ -8,9 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..utils import check_array_arg, check_int_arg
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
 
 __all__ = ["BarrettWAM", "DHArm", "dh_transform"]
+
+
+def _dh(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndarray:
+    # unchecked kernel of dh_transform (link_transforms validates q once per call)
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    T = np.zeros((theta.shape[0], 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, d
+    T[:, 3, 3] = 1.0
+    return T
 
 
 def dh_transform(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndarray:
@@ -25,14 +37,11 @@ def dh_transform(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndar
     -------
     T : ndarray of shape (n, 4, 4)
     """
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    T = np.zeros((theta.shape[0], 4, 4))
-    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, d
-    T[:, 3, 3] = 1.0
-    return T
+    theta = check_array_arg(theta, "theta", ndim=1)
+    alpha = check_scalar_arg(alpha, "alpha")
+    a = check_scalar_arg(a, "a")
+    d = check_scalar_arg(d, "d")
+    return _dh(theta, alpha, a, d)
 
 
 class DHArm:
@@ -100,7 +109,7 @@ class DHArm:
         out = np.empty((q.shape[0], self.n_links, 4, 4))
         T = np.broadcast_to(np.eye(4), (q.shape[0], 4, 4))
         for j, (alpha, a, d) in enumerate(self.dh):
-            T = T @ dh_transform(q[:, j], alpha, a, d)
+            T = T @ _dh(q[:, j], alpha, a, d)
             out[:, j] = T
         return out
 

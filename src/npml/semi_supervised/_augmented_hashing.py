@@ -42,9 +42,10 @@ def class_similarity(X, y, classes, kind: str = "centers") -> np.ndarray:
     """
     kind = check_option(kind, "kind", ("centers", "svm-margin"))
     X = check_array_arg(X, "X", ndim=2)
-    y = np.asarray(y)
+    # labels of any type (numbers or strings), as in scikit-learn
+    y = check_array_arg(y, "y", ndim=1, dtype=None)
     check_same_length(X=X, y=y)
-    classes = np.asarray(classes)
+    classes = check_array_arg(classes, "classes", ndim=1, dtype=None)
     missing = [c for c in classes.tolist() if not np.any(y == c)]
     if missing:
         raise ValueError(f"classes {missing} do not occur in y; pass the classes of y only.")

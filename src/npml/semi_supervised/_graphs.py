@@ -134,6 +134,9 @@ def resolve_knn_algorithm(
     ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES` and
     :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
     """
+    algorithm = check_option(algorithm, "algorithm", (*KNN_ALGORITHMS, "exact"))
+    n_samples = check_int_arg(n_samples, "n_samples", low=1)
+    n_features = check_int_arg(n_features, "n_features", low=1)
     if algorithm != "auto":
         return algorithm
     if not _have_pynndescent():
@@ -336,6 +339,10 @@ def affinity_matrix(
         kernel = check_option(kernel, "kernel", ("knn", "rbf"))
     elif not callable(kernel):
         raise ValueError(f"kernel must be 'knn', 'rbf' or a callable; got {kernel!r}.")
+    # every argument is checked, used or not (as scikit-learn validates all parameters)
+    check_option(knn_algorithm, "knn_algorithm", KNN_ALGORITHMS)
+    check_scalar_arg(gamma, "gamma", low=0.0, include_low=False)
+    check_int_arg(n_neighbors, "n_neighbors", low=1)
     if kernel == "knn":
         return knn_graph(
             X, n_neighbors, algorithm=knn_algorithm, random_state=random_state, n_jobs=n_jobs

@@ -251,14 +251,15 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
         self : LaplacianRLS
         """
         self._validate_params()
-        X = validate_data(self, X)
+        X = validate_data(self, X, dtype=np.float64)
         lab = check_bool_array_arg(labelled, "labelled")
-        Y = np.asarray(Y, dtype=float)
+        # unlabelled rows of Y are ignored (they may hold NaN); the labelled ones are checked
+        Y = check_array_arg(Y, "Y", ndim=(1, 2), finite=False)
         Y = Y[:, None] if Y.ndim == 1 else Y
-        if Y.ndim != 2 or Y.shape[0] != X.shape[0] or lab.shape[0] != X.shape[0]:
+        if Y.shape[0] != X.shape[0] or lab.shape[0] != X.shape[0]:
             raise ValueError(
-                f"Y must have shape (n_samples, m) and labelled shape (n_samples,) with "
-                f"n_samples = {X.shape[0]}; got {Y.shape} and {lab.shape}."
+                f"X, Y and labelled must have the same number of rows: X has {X.shape[0]}, "
+                f"Y has shape {Y.shape}, labelled has shape {lab.shape}."
             )
         if not lab.any():
             raise ValueError("labelled has no True entry; mark at least one labelled row.")
