@@ -316,6 +316,6 @@ SKLEARN_MESSAGES = re.compile(
 
 def _assert_names(exc: BaseException, v: Variant, what: str, sklearn: bool = False) -> None:
     msg = str(exc)
-    if sklearn and v.arg == "X" and SKLEARN_MESSAGES.search(msg):
+    if sklearn and v.arg in ("X", "y") and SKLEARN_MESSAGES.search(msg):
         return
     assert v.arg in msg, f"{what} raised {type(exc).__name__} not naming {v.arg!r}: {msg!r}"

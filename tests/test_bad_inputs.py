@@ -1299,6 +1299,61 @@ def _specs() -> list[Spec]:
         )
     )
 
+    # ------------------------------------------------------------------ estimators' fit
+    # test_common.py runs scikit-learn's checks; here the extreme-scale data of issue 10
+    # (values near 1e300 and 1e-300) that must give finite output or a clear error
+    for enc in ("RandomHyperplaneLSH", "PCAHashing", "ITQ", "SpectralHashing", "LinearSpectralHashing", "KernelLSH"):
+        add(
+            Spec(
+                f"hashing.{enc}.fit",
+                getattr(h, enc).fit,
+                {"X": Arr(X6), "y": Fixed(None)},
+                call=lambda X, y=None, enc=enc: _clone(_encoder(enc)).fit(X).project(X),
+                sklearn=True,
+            )
+        )
+    add(
+        Spec(
+            "hashing.HashingNearestNeighbors.fit",
+            h.HashingNearestNeighbors.fit,
+            {"X": Arr(X2), "y": Fixed(None)},
+            call=lambda X, y=None: _clone(_hnn()).fit(X).kneighbors(X[:3]),
+            sklearn=True,
+        )
+    )
+    xw, qw = b.target[:30] / 1000.0, b.data[:30]  # positions in metres, postures in rad
+    for name in ("ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"):
+        add(
+            Spec(
+                f"robotics.{name}.fit",
+                getattr(rb, name).fit,
+                {"X": Arr(xw, rows=True), "y": Arr(qw)},
+                call=lambda X, y, name=name: getattr(rb, name)(max_search_iter=10)
+                .fit(X, y)
+                .predict(X[:2]),
+                sklearn=True,
+            )
+        )
+    add(
+        Spec(
+            "robotics.LinearTaskAlignment.fit",
+            rb.LinearTaskAlignment.fit,
+            {"X": Arr(xw, rows=True), "y": Arr(qw)},
+            call=lambda X, y: rb.LinearTaskAlignment(2).fit(X, y).predict(X[:3]),
+            sklearn=True,
+        )
+    )
+    for name in ("NIGPRegressor", "SIMEXRegressor"):
+        add(
+            Spec(
+                f"input_noise.{name}.fit",
+                getattr(inn, name).fit,
+                {"X": Arr(X2, rows=True), "y": Arr(Y1)},
+                call=lambda X, y, name=name: _noise_model(name).fit(X, y).predict(X[:3], return_std=True),
+                sklearn=True,
+            )
+        )
+
     # ------------------------------------------------------------------ semi_supervised
     Xs = np.vstack([RNG.normal(size=(15, 2)), RNG.normal(size=(15, 2)) + 4])
     ys = np.repeat([0, 1], 15)
@@ -1537,6 +1592,21 @@ def _simex():
 
     est = GaussianProcessRegressor(K.RBF(0.7) + K.WhiteKernel(1e-2), optimizer=None)
     return SIMEXRegressor(est, input_noise=0.1, n_replicates=2, random_state=0).fit(X2, Y1)
+
+
+def _clone(est):
+    from sklearn.base import clone
+
+    return clone(est)
+
+
+def _noise_model(name):
+    from npml.input_noise import NIGPRegressor, SIMEXRegressor
+
+    if name == "NIGPRegressor":
+        return NIGPRegressor(n_iter=1, max_optimizer_iter=20)
+    est = GaussianProcessRegressor(K.RBF(0.7) + K.WhiteKernel(1e-2), optimizer=None)
+    return SIMEXRegressor(est, input_noise=0.1, n_replicates=2, random_state=0)
 
 
 def _dask_codes():

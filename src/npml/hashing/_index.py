@@ -96,7 +96,7 @@ def check_ids(ids, what: str = "ids", n: int | None = None) -> np.ndarray:
             )
     a = a.astype(np.int64, copy=False)
     if n is not None and a.shape[0] != n:
-        raise ValueError(f"{what} must hold {n} ids, one per code; got {a.shape[0]}.")
+        raise ValueError(f"{what} must hold {n} ids, one per row of codes; got {a.shape[0]}.")
     return a
 
 

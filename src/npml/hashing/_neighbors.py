@@ -172,13 +172,25 @@ class HashingNearestNeighbors(BaseEstimator):
             valid = cand >= 0
             C = self._X[np.where(valid, cand, 0)]  # (b, r, d)
             q = Q[j0 : j0 + block, None, :]
+            # distances in units of an exact power of two: the same numbers, without
+            # overflow (or underflow) for data of extreme scale (near 1e300)
+            unit = _power_of_two(max(_max_abs(C), _max_abs(q)))
+            C, q = C / unit, q / unit
             if self.metric in ("euclidean", "l2", "sqeuclidean"):
                 d = np.einsum("brd,brd->br", C - q, C - q)
                 if self.metric != "sqeuclidean":
-                    d = np.sqrt(d)
+                    d = np.sqrt(d) * unit
+                else:
+                    with np.errstate(over="ignore"):
+                        d = d * unit * unit
+                    if not np.all(np.isfinite(d[valid])):
+                        raise ValueError(
+                            "squared distances of X overflow float64; use "
+                            "metric='euclidean' or rescale X."
+                        )
             elif self.metric in ("manhattan", "l1", "cityblock"):
-                d = np.abs(C - q).sum(2)
-            else:  # cosine
+                d = np.abs(C - q).sum(2) * unit
+            else:  # cosine (scale-free)
                 num = np.einsum("brd,bd->br", C, q[:, 0, :])
                 den = np.linalg.norm(C, axis=2) * np.linalg.norm(q[:, 0, :], axis=1)[:, None]
                 d = 1.0 - num / np.where(den > 0, den, 1.0)
@@ -189,10 +201,17 @@ class HashingNearestNeighbors(BaseEstimator):
             rows = np.arange(cand.shape[0])[:, None]
             got = min(k, r)
             dist[j0 : j0 + block, :got] = d[rows, order]
-            ind[j0 : j0 + block, :got] = np.where(
-                np.isfinite(d[rows, order]), cand[rows, order], -1
-            )
+            ind[j0 : j0 + block, :got] = np.where(valid[rows, order], cand[rows, order], -1)
         return dist, ind
+
+
+def _max_abs(A: np.ndarray) -> float:
+    return float(np.max(np.abs(A))) if A.size else 0.0
+
+
+def _power_of_two(x: float) -> float:
+    """The power of two at or above ``x`` (1 for 0): dividing by it is exact."""
+    return float(2.0 ** np.ceil(np.log2(x))) if x > 0 and np.isfinite(x) else 1.0
 
 
 def _drop_self(dist: np.ndarray, ind: np.ndarray, k: int):

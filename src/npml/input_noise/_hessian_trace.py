@@ -35,7 +35,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from ..gaussian_process import check_supported_kernel, kernel_derivatives, kernel_expansion
-from ..utils import check_array_arg
+from ..utils import check_array_arg, check_option, check_scalar_arg
 from ._hessians import (
     _ACTIVATIONS,
     _check_mlp,
@@ -92,6 +92,9 @@ _SQRT5 = float(np.sqrt(5.0))
 
 #: Radial kinds with a fused trace formula (the names of npml's radial-profile table).
 RADIAL_KINDS = ("rbf", "matern12", "matern32", "matern52", "rq")
+
+#: Largest input magnitude accepted: squared distances of larger points overflow float64.
+_MAX_ABS = 1e150
 
 
 def _fused_trace(kind: str, extra: float, r2: np.ndarray, q: np.ndarray, tr: float):
@@ -178,6 +181,34 @@ def radial_hessian_trace(
     -------
     T : ndarray of shape (n, m)
     """
+    if isinstance(profile, str):
+        profile = check_option(profile, "profile", RADIAL_KINDS)
+    elif not callable(profile):
+        raise ValueError(
+            f"profile must be a callable or one of {RADIAL_KINDS}; got {profile!r}."
+        )
+    X = check_array_arg(X, "X", ndim=2, max_abs=_MAX_ABS)
+    d = X.shape[1]
+    Y = check_array_arg(Y, "Y", ndim=2, max_abs=_MAX_ABS)
+    if Y.shape[1] != d:
+        raise ValueError(
+            f"X and Y must have the same number of features: X has {d}, Y has {Y.shape[1]}."
+        )
+    Sigma = check_array_arg(Sigma, "Sigma", shape=(d, d))
+    ls = check_array_arg(length_scale, "length_scale", ndim=(0, 1))
+    if ls.ndim == 1 and ls.shape[0] != d:
+        raise ValueError(
+            f"length_scale must be a number or have one entry per feature ({d}); got shape "
+            f"{ls.shape}."
+        )
+    if np.any(ls <= 0):
+        raise ValueError(f"length_scale must be positive; got {ls.tolist()}.")
+    extra = check_scalar_arg(extra, "extra")
+    return _radial_hessian_trace(profile, ls, X, Y, Sigma, extra=extra)
+
+
+def _radial_hessian_trace(profile, length_scale, X, Y, Sigma, *, extra: float = 0.0):
+    # unchecked kernel of radial_hessian_trace (kernel_hessian_trace validates once)
     d = X.shape[1]
     ls = np.broadcast_to(np.asarray(length_scale, dtype=float), (d,))
     inv_l2 = 1.0 / ls**2
@@ -227,8 +258,13 @@ def kernel_hessian_trace(kernel: K.Kernel, X, Y, Sigma) -> np.ndarray:
     T : ndarray of shape (n, m)
     """
     check_supported_kernel(kernel)
-    X = check_array_arg(X, "X", ndim=2)
-    Y = check_array_arg(Y, "Y", shape=(None, X.shape[1]))
+    X = check_array_arg(X, "X", ndim=2, max_abs=_MAX_ABS)
+    Y = check_array_arg(Y, "Y", ndim=2, max_abs=_MAX_ABS)
+    if Y.shape[1] != X.shape[1]:
+        raise ValueError(
+            f"X and Y must have the same number of features: X has {X.shape[1]}, Y has "
+            f"{Y.shape[1]}."
+        )
     Sigma = check_array_arg(Sigma, "Sigma", shape=(X.shape[1], X.shape[1]))
     Sigma = check_input_noise(Sigma, X.shape[1])  # symmetric positive semi-definite
     T = _trace(kernel, X, Y, Sigma, None, 1.0)
@@ -252,7 +288,7 @@ def _trace(kernel: K.Kernel, X, Y, Sigma, out: np.ndarray | None, coef: float):
                 return _trace(other, X, Y, Sigma, out, coef * float(const.constant_value))
     if kind in (K.RBF, K.Matern, K.RationalQuadratic):
         name, extra = _radial_kind(kernel)
-        T = radial_hessian_trace(name, kernel.length_scale, X, Y, Sigma, extra=extra)
+        T = _radial_hessian_trace(name, kernel.length_scale, X, Y, Sigma, extra=extra)
     else:
         # A product of two non-constant kernels or a power: the full Hessian of this node.
         _, _, H = kernel_derivatives(kernel, X, Y, order=2)

@@ -104,8 +104,12 @@ def _variance(sd: np.ndarray) -> np.ndarray:
 
 
 def check_points(model, X, name: str = "X") -> np.ndarray:
-    """``X`` as a finite 2-D float array with the model's number of features."""
-    X = check_array_arg(X, name, ndim=2)
+    """``X`` as a finite 2-D float array with the model's number of features.
+
+    Entries above 1e150 in magnitude are refused: squared distances (and the Hessians'
+    products of differences) of such points overflow float64.
+    """
+    X = check_array_arg(X, name, ndim=2, max_abs=1e150)
     n_in = getattr(model, "n_features_in_", None)
     if n_in is not None and X.shape[1] != n_in:
         raise ValueError(f"{name} has {X.shape[1]} features, but the model was fitted with {n_in}.")

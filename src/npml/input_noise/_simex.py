@@ -96,9 +96,13 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
     scale = float(np.max(np.abs(V))) or 1.0
     V = V / scale
     if kind in ("linear", "quadratic"):
-        A = _design(lam, kind)
+        # lambda in units of an exact power of two: the same least-squares fit, without
+        # lambda**2 overflowing for lambdas or at of extreme scale
+        span = max(float(np.max(np.abs(lam))), abs(at))
+        unit = 2.0 ** np.ceil(np.log2(span)) if span > 0 else 1.0
+        A = _design(lam / unit, kind)
         coef, *_ = np.linalg.lstsq(A, V, rcond=None)
-        out = _design(np.array([at]), kind)[0] @ coef
+        out = _design(np.array([at / unit]), kind)[0] @ coef
     else:
         # rational: profile least squares over c
         best_err = np.full(V.shape[1], np.inf)
@@ -110,8 +114,13 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
             better = err < best_err
             best_err[better] = err[better]
             out[better] = coef[0, better] + coef[1, better] / (c + at)
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):
         out = out * scale
+    if not np.all(np.isfinite(out)):
+        raise ValueError(
+            f"at={at!r} extrapolates the curves beyond the float64 range; evaluate closer to "
+            "the lambdas (at=-1 is the noise-free point) or rescale the values."
+        )
     return float(out[0]) if squeeze else out
 
 
