@@ -309,7 +309,7 @@ def _specs() -> list[Spec]:
     grad_args = {
         "policy": Fixed(rl.LinearGaussianPolicy(GAIN, 0.3), "a policy object"),
         "S": Arr(S, fixed_axes=(1,), rows=True),
-        "A": Arr(A, fixed_axes=(1,)),
+        "A": Arr(A, ndim=(1, 2), fixed_axes=(1,)),  # one action: (n,) or (n, 1)
         "R": Arr(R),
         "episode_length": Int(5, low=1),
     }
@@ -1736,3 +1736,80 @@ def test_bad_input(spec_name, variant):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_variant(SPEC_BY_NAME[spec_name], variant)
+
+
+# ============================================================================ atomic fits
+class _FailingRegressor(GaussianProcessRegressor):
+    """A forward model whose fit fails after the caller has prepared its scalers."""
+
+    def fit(self, X, y):
+        raise RuntimeError("simulated failure inside the forward model's fit")
+
+
+def _snapshot(model):
+    return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in vars(model).items()}
+
+
+def _assert_same_state(before: dict, model) -> None:
+    after = vars(model)
+    assert set(after) == set(before)
+    for key, value in before.items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(after[key], value, err_msg=key)
+        else:
+            assert after[key] is value, key
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"X": "nan"},
+        {"X": "scale"},
+        {"y": "wide"},
+        {"y": "rows"},
+        {"y": "text"},
+    ],
+    ids=lambda b: next(iter(b.items()))[0] + ":" + next(iter(b.values())),
+)
+@pytest.mark.parametrize("method", ["fit", "partial_fit"])
+def test_forward_model_ik_failed_fit_changes_nothing(method, bad):
+    from npml.gaussian_process import SparseOnlineGPRegressor
+    from npml.robotics import ForwardModelIK
+
+    b = _wam_data()
+    X, Q = b.target[:40] / 1000.0, b.data[:40]
+    model = ForwardModelIK(SparseOnlineGPRegressor(K.RBF(0.7), capacity=20), max_search_iter=10)
+    model.fit(X[:30], Q[:30])
+    before, pred = _snapshot(model), model.predict(X[30:33])
+    Xb, Qb = X[30:].copy(), Q[30:].copy()
+    if bad.get("X") == "nan":
+        Xb[2, 1] = np.nan
+    elif bad.get("X") == "scale":
+        Xb *= 1e300  # the scalers of this batch would differ from the fitted ones
+    elif bad.get("y") == "wide":
+        if method == "fit":
+            pytest.skip("a refit may change the number of joints")
+        Qb = np.hstack([Qb, Qb])  # partial_fit: other joints than the fitted model's
+    elif bad.get("y") == "text":
+        Qb = np.full(Qb.shape, "a")
+    else:
+        Qb = Qb[:-1]
+    with pytest.raises(ValueError):
+        getattr(model, method)(Xb, Qb)
+    _assert_same_state(before, model)
+    np.testing.assert_array_equal(model.predict(X[30:33]), pred)
+
+
+def test_forward_model_ik_fit_failing_inside_the_regressor_changes_nothing():
+    from npml.robotics import ForwardModelIK
+
+    b = _wam_data()
+    X, Q = b.target[:40] / 1000.0, b.data[:40]
+    model = ForwardModelIK(max_search_iter=10).fit(X[:30], Q[:30])
+    before, pred = _snapshot(model), model.predict(X[30:33])
+    model.set_params(regressor=_FailingRegressor())
+    before["regressor"] = model.regressor
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        model.fit(X * 3.0 + 1.0, Q)  # other scalers: a half-done fit would move predictions
+    _assert_same_state(before, model)
+    np.testing.assert_array_equal(model.predict(X[30:33]), pred)

@@ -181,7 +181,7 @@ def test_hessian_functions_refuse_bad_points_and_noise():
         model_hessian_trace(gp, X[:2], [[1.0, 2.0], [2.0, 1.0]])
     with pytest.raises(ValueError, match="Sigma must have shape"):
         kernel_hessian_trace(K.RBF(1.0), X, X, np.eye(3))
-    with pytest.raises(ValueError, match="Y must have shape"):
+    with pytest.raises(ValueError, match="X and Y must have the same number of features"):
         kernel_hessian_trace(K.RBF(1.0), X, np.zeros((4, 3)), np.eye(2))
     with pytest.raises(ValueError, match="not implemented for kernel"):
         kernel_hessian_trace(K.ExpSineSquared(), X, X, np.eye(2))
