@@ -154,6 +154,8 @@ class KernelLSH(BaseBinaryEncoder):
         Power of two dividing X (1.0 unless max|X| is beyond 2^±400; only with
         ``kernel=None``, whose median length scale makes the codes scale-invariant).
     sample_ : ndarray of shape (p, n_features)
+        The p training points sampled for the kernel expansion (a random subset, which is
+        why it is not called ``X_train_``, the name npml uses for stored training sets).
     subsets_ : ndarray of shape (n_bits, t), int
         Indices (into ``sample_``) of each bit's subset S.
     weights_ : ndarray of shape (p, n_bits)

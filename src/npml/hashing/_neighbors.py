@@ -51,6 +51,8 @@ class HashingNearestNeighbors(BaseEstimator):
         Codes of the training points, with ids 0..n-1.
     n_features_in_ : int
     n_samples_fit_ : int
+    X_train_ : ndarray of shape (n_samples_fit_, n_features) or None
+        The training points, kept for the exact re-ranking (None when ``n_candidates=0``).
     """
 
     _parameter_constraints: ClassVar[dict] = {
@@ -105,7 +107,7 @@ class HashingNearestNeighbors(BaseEstimator):
         index.add(encoder.encode(X))
         self.encoder_, self.index_ = encoder, index
         self.n_samples_fit_ = X.shape[0]
-        self._X = X if self.n_candidates else None
+        self.X_train_ = X if self.n_candidates else None
         return self
 
     def kneighbors(self, X=None, n_neighbors=None, return_distance=True):
@@ -145,7 +147,7 @@ class HashingNearestNeighbors(BaseEstimator):
             )
         n_threads = resolve_n_jobs(self._n_jobs())
         if query_is_train:
-            Q = self._X
+            Q = self.X_train_
             codes = self.index_.reconstruct(np.arange(n_fit))
         else:
             Q = validate_data(self, X, dtype=np.float64, reset=False)
@@ -170,7 +172,7 @@ class HashingNearestNeighbors(BaseEstimator):
         for j0 in range(0, m, block):
             cand = I[j0 : j0 + block]
             valid = cand >= 0
-            C = self._X[np.where(valid, cand, 0)]  # (b, r, d)
+            C = self.X_train_[np.where(valid, cand, 0)]  # (b, r, d)
             q = Q[j0 : j0 + block, None, :]
             if self.metric in ("euclidean", "l2", "sqeuclidean"):
                 d = np.einsum("brd,brd->br", C - q, C - q)
