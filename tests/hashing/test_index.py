@@ -340,3 +340,12 @@ def test_faiss_interop(rng):
     back = HammingIndex.from_faiss(fi)
     np.testing.assert_array_equal(np.sort(back.ids), np.sort(ids))
     np.testing.assert_array_equal(back.search(q, 5)[0], D)
+
+
+def test_small_scans_run_on_one_thread(monkeypatch):
+    monkeypatch.setattr(scan, "_MIN_WORDS_PER_THREAD", 1 << 22)
+    assert scan.threads_for(1, 10**6, 4, 2) == 1  # one query over 32 MB: one thread
+    assert scan.threads_for(1, 10**7, 1, 2) == 2
+    assert scan.threads_for(1000, 10**6, 1, 2) == 2
+    assert scan.threads_for(1000, 10**6, 1, 1) == 1
+    assert scan.threads_for(0, 10, 1, 8) == 1

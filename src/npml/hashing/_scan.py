@@ -71,6 +71,11 @@ _BLOCK_BYTES = 16384  # one block of every word stays in L1 across a tile of que
 _TASKS_PER_THREAD = 8  # enough tasks that a slowed thread can hand work to the others
 _MIN_PART = 32768  # shortest database part of a task (heap warm-up stays negligible)
 _HEAP_BUDGET = 1 << 22  # (queries x parts x k) heap entries per call (48 MiB)
+# Word comparisons (queries x codes x words) below which a call runs on one thread: a
+# helper's hand-off and the extra heap warm-ups of a split cost more than they save.
+# Measured on the 2-core machine, quiet (bench_hamming, 10^6 codes): a single query over
+# 1-4 M words took 0.44 / 0.73 / 1.48 ms on one thread and 0.70 / 0.90 / 1.51 ms on two.
+_MIN_WORDS_PER_THREAD = 1 << 22
 
 
 if HAVE_NUMBA:
@@ -502,6 +507,11 @@ def _numpy_distances(db: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.bitwise_count(db.T[None, :, :] ^ q[:, None, :]).sum(axis=2, dtype=np.int64)
 
 
+def threads_for(m: int, n: int, n_words: int, n_threads: int) -> int:
+    """Threads worth using for ``m`` queries over ``n`` codes of ``n_words`` words."""
+    return max(1, min(n_threads, (m * n * n_words) // max(1, _MIN_WORDS_PER_THREAD)))
+
+
 def _plan(m: int, n: int, k: int, n_threads: int) -> tuple[int, int, int]:
     """(query tile, database parts, part length) of a scan."""
     tile = 64 if m >= 64 else max(1, m)
@@ -543,6 +553,7 @@ def topk_search(db, ids, n: int, q, k: int, n_threads: int, *, ids_increasing: b
     if m == 0 or k == 0:
         return D, I
     if HAVE_NUMBA and _USE_COMPILED:
+        n_threads = threads_for(m, n, db.shape[0], n_threads)
         tile, n_parts, part_len = _plan(m, n, k, n_threads)
         if n_parts == 1:  # the tasks write the result directly (k <= n: no empty slot)
             part_d, part_i = D.reshape(m, 1, k), I.reshape(m, 1, k)
@@ -578,6 +589,7 @@ def range_search(db, ids, n: int, q, radius: int, n_threads: int, n_bits: int):
     m = q.shape[0]
     lims = np.zeros(m + 1, dtype=np.int64)
     if HAVE_NUMBA and _USE_COMPILED and m and n:
+        n_threads = threads_for(m, n, db.shape[0], n_threads)
         tile, n_parts, part_len = _plan(m, n, 1, n_threads)
         n_tasks = -(-m // tile) * n_parts
         counts = np.zeros(m * n_parts, dtype=np.int64)
