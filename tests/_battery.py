@@ -310,7 +310,8 @@ def _call_or_error(spec: Spec, kwargs: dict, v: Variant, what: str) -> Any:
 SKLEARN_MESSAGES = re.compile(
     r"Expected 2D array|Found array with|could not convert string to float|"
     r"dtype='numeric' is not compatible|Input (X )?contains|Complex data not supported|"
-    r"features, but \w+ is expecting|Found input variables with inconsistent"
+    r"features, but \w+ is expecting|Found input variables with inconsistent|"
+    r"Input should have at least 1 dimension"
 )
 
 
@@ -318,4 +319,7 @@ def _assert_names(exc: BaseException, v: Variant, what: str, sklearn: bool = Fal
     msg = str(exc)
     if sklearn and v.arg in ("X", "y") and SKLEARN_MESSAGES.search(msg):
         return
-    assert v.arg in msg, f"{what} raised {type(exc).__name__} not naming {v.arg!r}: {msg!r}"
+    # the name as a word ("y" in "StrDType" does not count)
+    assert re.search(rf"(?<![A-Za-z0-9_]){re.escape(v.arg)}(?![A-Za-z0-9_])", msg), (
+        f"{what} raised {type(exc).__name__} not naming {v.arg!r}: {msg!r}"
+    )

@@ -26,6 +26,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process import kernels as K
 from sklearn.neural_network import MLPRegressor
 
+from tests._bad_inputs_xfail import XFAIL_BY_BRANCH
 from tests._battery import (
     Arr,
     Bools,
@@ -108,7 +109,9 @@ def _sogp():
 def _mlp():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return MLPRegressor(hidden_layer_sizes=(8,), activation="tanh", max_iter=200, random_state=0).fit(X2, Y1)
+        return MLPRegressor(
+            hidden_layer_sizes=(8,), activation="tanh", max_iter=200, random_state=0
+        ).fit(X2, Y1)
 
 
 @functools.cache
@@ -150,9 +153,7 @@ def _encoder(name: str):
 def _hnn():
     from npml.hashing import HashingNearestNeighbors, RandomHyperplaneLSH
 
-    return HashingNearestNeighbors(RandomHyperplaneLSH(16, random_state=0), n_neighbors=3).fit(
-        X2
-    )
+    return HashingNearestNeighbors(RandomHyperplaneLSH(16, random_state=0), n_neighbors=3).fit(X2)
 
 
 @functools.cache
@@ -241,7 +242,9 @@ def _specs() -> list[Spec]:
     add = specs.append
 
     # ------------------------------------------------------------------ gaussian_process
-    add(Spec("gaussian_process.check_supported_kernel", gp.check_supported_kernel, {"kernel": kern}))
+    add(
+        Spec("gaussian_process.check_supported_kernel", gp.check_supported_kernel, {"kernel": kern})
+    )
     add(
         Spec(
             "gaussian_process.kernel_derivatives",
@@ -415,9 +418,9 @@ def _specs() -> list[Spec]:
                 f"rl.KernelLSTD.{meth}",
                 getattr(rl.KernelLSTD, meth),
                 trans,
-                call=lambda meth=meth, **kw: getattr(
-                    rl.KernelLSTD(K.RBF(1.0), max_basis=10), meth
-                )(**kw).predict(S[:3]),
+                call=lambda meth=meth, **kw: getattr(rl.KernelLSTD(K.RBF(1.0), max_basis=10), meth)(
+                    **kw
+                ).predict(S[:3]),
             )
         )
     add(
@@ -492,7 +495,14 @@ def _specs() -> list[Spec]:
             call=lambda **kw: _lqr().expected_return_gradient(**kw),
         )
     )
-    add(Spec("rl.LinearQuadraticTask.optimal_gain", lq.optimal_gain, {}, call=lambda: _lqr().optimal_gain()))
+    add(
+        Spec(
+            "rl.LinearQuadraticTask.optimal_gain",
+            lq.optimal_gain,
+            {},
+            call=lambda: _lqr().optimal_gain(),
+        )
+    )
     add(
         Spec(
             "rl.LinearQuadraticTask.value",
@@ -630,7 +640,10 @@ def _specs() -> list[Spec]:
                 f"robotics.{name}.predict_trajectory",
                 cls.predict_trajectory,
                 # a (1, n_joints) posture is accepted as (n_joints,), as predict does
-                {"X": Arr(Xw[:3], fixed_axes=(1,)), "q_start": Arr(Qw[0], ndim=(1, 2), fixed_axes=(0,))},
+                {
+                    "X": Arr(Xw[:3], fixed_axes=(1,)),
+                    "q_start": Arr(Qw[0], ndim=(1, 2), fixed_axes=(0,)),
+                },
                 call=lambda name=name, **kw: _ik_models()[name].predict_trajectory(**kw),
                 sklearn=True,
             )
@@ -766,7 +779,13 @@ def _specs() -> list[Spec]:
             call=lambda **kw: _no_fold(sim.prescribed_pivot_orbit(**kw)),
         )
     )
-    add(Spec("sim.KinematicModel", sim.KinematicModel, {"model": Fixed(_kin().model, "a MuJoCo model")}))
+    add(
+        Spec(
+            "sim.KinematicModel",
+            sim.KinematicModel,
+            {"model": Fixed(_kin().model, "a MuJoCo model")},
+        )
+    )
     q7 = Arr(HOME, fixed_axes=(0,), data=False)
     km = sim.KinematicModel
     for meth in ("forward_kinematics", "jacobian", "position_and_jacobian", "gravity"):
@@ -815,7 +834,11 @@ def _specs() -> list[Spec]:
             Spec(
                 f"sim.ConicalPendulumModel.{meth}",
                 getattr(sim.ConicalPendulumModel, meth),
-                {arg: Arr(np.array([0.5, 0.1, 0.4]), fixed_axes=(0,), data=False) if arg == "p" else q7},
+                {
+                    arg: Arr(np.array([0.5, 0.1, 0.4]), fixed_axes=(0,), data=False)
+                    if arg == "p"
+                    else q7
+                },
                 call=lambda meth=meth, **kw: getattr(
                     sim.ConicalPendulumModel(_kin(), (0.45, 0.0, 0.1), 3.0), meth
                 )(**kw),
@@ -926,7 +949,18 @@ def _specs() -> list[Spec]:
 
     log_fields = {
         f: Fixed(None, "a record of a run (built by track)")
-        for f in ("t", "x_des", "ee", "q", "q_des", "tau", "ik_time", "ball", "max_target_step", "extra")
+        for f in (
+            "t",
+            "x_des",
+            "ee",
+            "q",
+            "q_des",
+            "tau",
+            "ik_time",
+            "ball",
+            "max_target_step",
+            "extra",
+        )
     }
     add(Spec("sim.TrackingLog", sim.TrackingLog, log_fields, call=lambda **kw: _log()))
     for meth in ("errors_mm", "summary"):
@@ -964,7 +998,9 @@ def _specs() -> list[Spec]:
         s = _sim()
         s.reset(HOME)
         ref = m.TaskReference("circle", centre=(0.45, 0.0, 0.3))
-        return m.track(s, m.DampedLeastSquaresIK(_kin()), m.PDController(_kin()), ref.position, **kw)
+        return m.track(
+            s, m.DampedLeastSquaresIK(_kin()), m.PDController(_kin()), ref.position, **kw
+        )
 
     specs[-1].call = _track
 
@@ -1023,7 +1059,9 @@ def _specs() -> list[Spec]:
             "sim.ArmSimulation.render",
             sim.ArmSimulation.render,
             {"width": Int(32, low=1), "height": Int(24, low=1)},
-            call=lambda **kw: _sim_call("render", **kw) if sim.render_available() else _no_render(**kw),
+            call=lambda **kw: (
+                _sim_call("render", **kw) if sim.render_available() else _no_render(**kw)
+            ),
         )
     )
     for meth in (
@@ -1098,7 +1136,10 @@ def _specs() -> list[Spec]:
         Spec(
             "input_noise.check_input_noise",
             inn.check_input_noise,
-            {"input_noise": Arr(np.array([0.1, 0.2]), ndim=(0, 1, 2), fixed_axes=(0,)), "n_features": Int(2, low=1)},
+            {
+                "input_noise": Arr(np.array([0.1, 0.2]), ndim=(0, 1, 2), fixed_axes=(0,)),
+                "n_features": Int(2, low=1),
+            },
         )
     )
     add(
@@ -1107,7 +1148,9 @@ def _specs() -> list[Spec]:
             inn.extrapolate,
             {
                 "lambdas": Arr(np.array([0.0, 0.5, 1.0, 2.0]), rows=True),
-                "values": Arr(np.array([[1.0, 2.0], [1.2, 2.1], [1.5, 2.3], [2.0, 2.8]]), ndim=(1, 2)),
+                "values": Arr(
+                    np.array([[1.0, 2.0], [1.2, 2.1], [1.5, 2.3], [2.0, 2.8]]), ndim=(1, 2)
+                ),
                 "kind": Opt("quadratic", ("quadratic", "linear", "rational")),
                 "at": Real(-1.0, huge=True),
             },
@@ -1145,7 +1188,12 @@ def _specs() -> list[Spec]:
         Spec(
             "input_noise.kernel_hessian_trace",
             inn.kernel_hessian_trace,
-            {"kernel": kern, "X": Arr(X2[:5], fixed_axes=(1,)), "Y": Arr(X2[:4], fixed_axes=(1,)), "Sigma": sigma},
+            {
+                "kernel": kern,
+                "X": Arr(X2[:5], fixed_axes=(1,)),
+                "Y": Arr(X2[:4], fixed_axes=(1,)),
+                "Sigma": sigma,
+            },
         )
     )
     add(
@@ -1162,13 +1210,29 @@ def _specs() -> list[Spec]:
             },
         )
     )
-    add(Spec("input_noise.mlp_hessian", inn.mlp_hessian, {"mlp": Fixed(_mlp()), "X": Arr(X2[:4], fixed_axes=(1,))}))
-    add(Spec("input_noise.model_hessian", inn.model_hessian, {"model": Fixed(_gp()), "X": Arr(X2[:4], fixed_axes=(1,))}))
+    add(
+        Spec(
+            "input_noise.mlp_hessian",
+            inn.mlp_hessian,
+            {"mlp": Fixed(_mlp()), "X": Arr(X2[:4], fixed_axes=(1,))},
+        )
+    )
+    add(
+        Spec(
+            "input_noise.model_hessian",
+            inn.model_hessian,
+            {"model": Fixed(_gp()), "X": Arr(X2[:4], fixed_axes=(1,))},
+        )
+    )
     add(
         Spec(
             "input_noise.model_hessian_trace",
             inn.model_hessian_trace,
-            {"model": Fixed(_gp()), "X": Arr(X2[:4], fixed_axes=(1,)), "input_noise": Arr(np.array([0.1, 0.2]), ndim=(0, 1, 2), fixed_axes=(0,))},
+            {
+                "model": Fixed(_gp()),
+                "X": Arr(X2[:4], fixed_axes=(1,)),
+                "input_noise": Arr(np.array([0.1, 0.2]), ndim=(0, 1, 2), fixed_axes=(0,)),
+            },
         )
     )
     add(
@@ -1192,12 +1256,21 @@ def _specs() -> list[Spec]:
 
     # ------------------------------------------------------------------ hashing
     codes = _codes()
-    add(Spec("hashing.pack_bits", h.pack_bits, {"bits": Bools(RNG.integers(0, 2, (4, 16)).astype(bool), length=False)}))
+    add(
+        Spec(
+            "hashing.pack_bits",
+            h.pack_bits,
+            {"bits": Bools(RNG.integers(0, 2, (4, 16)).astype(bool), length=False)},
+        )
+    )
     add(
         Spec(
             "hashing.unpack_bits",
             h.unpack_bits,
-            {"codes": Arr(codes[:4], data=False, nan=False, empty=False), "n_bits": Int(16, low=1, high=16)},
+            {
+                "codes": Arr(codes[:4], data=False, nan=False, empty=False),
+                "n_bits": Int(16, low=1, high=16),
+            },
         )
     )
     add(
@@ -1219,10 +1292,25 @@ def _specs() -> list[Spec]:
     for cls_name in ("HammingIndex", "HammingMultiIndex"):
         cls = getattr(h, cls_name)
         huge = 10**6 if cls_name == "HammingIndex" else None  # the multi-index needs n_tables
-        ctor = {"n_bits": Int(16, low=1, huge=huge), "n_jobs": Fixed(None, "checked by effective_n_jobs"), "n_threads": Fixed("deprecated")}
+        ctor = {
+            "n_bits": Int(16, low=1, huge=huge),
+            "n_jobs": Fixed(None, "checked by effective_n_jobs"),
+            "n_threads": Fixed("deprecated"),
+        }
         if cls_name == "HammingMultiIndex":
             ctor["n_tables"] = Int(2, low=1, high=16)
-        add(Spec(f"hashing.{cls_name}", cls, ctor, call=lambda cls=cls, **kw: cls(**kw).search(np.zeros((1, 2), np.uint8), 1) if kw["n_bits"] == 16 else cls(**kw)))
+        add(
+            Spec(
+                f"hashing.{cls_name}",
+                cls,
+                ctor,
+                call=lambda cls=cls, **kw: (
+                    cls(**kw).search(np.zeros((1, 2), np.uint8), 1)
+                    if kw["n_bits"] == 16
+                    else cls(**kw)
+                ),
+            )
+        )
         add(
             Spec(
                 f"hashing.{cls_name}.add",
@@ -1251,7 +1339,12 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.search",
                 cls.search,
-                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False), "k": Int(4, low=1, huge=10**8)},
+                {
+                    "queries": Arr(
+                        codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False
+                    ),
+                    "k": Int(4, low=1, huge=10**8),
+                },
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).search(**kw),
             )
         )
@@ -1259,11 +1352,23 @@ def _specs() -> list[Spec]:
             Spec(
                 f"hashing.{cls_name}.range_search",
                 cls.range_search,
-                {"queries": Arr(codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False), "radius": Int(3, low=0, huge=10**8)},
+                {
+                    "queries": Arr(
+                        codes[:3], ndim=(1, 2), fixed_axes=(1,), data=False, nan=False, empty=False
+                    ),
+                    "radius": Int(3, low=0, huge=10**8),
+                },
                 call=lambda cls_name=cls_name, **kw: _index(cls_name).range_search(**kw),
             )
         )
-        add(Spec(f"hashing.{cls_name}.reset", cls.reset, {}, call=lambda cls_name=cls_name: _index(cls_name).reset()))
+        add(
+            Spec(
+                f"hashing.{cls_name}.reset",
+                cls.reset,
+                {},
+                call=lambda cls_name=cls_name: _index(cls_name).reset(),
+            )
+        )
         add(
             Spec(
                 f"hashing.{cls_name}.save",
@@ -1273,8 +1378,22 @@ def _specs() -> list[Spec]:
             )
         )
         if hasattr(cls, "to_faiss") and "to_faiss" in vars(cls):
-            add(Spec(f"hashing.{cls_name}.to_faiss", cls.to_faiss, {}, call=lambda cls_name=cls_name: _index(cls_name).to_faiss()))
-    for enc in ("RandomHyperplaneLSH", "PCAHashing", "ITQ", "SpectralHashing", "LinearSpectralHashing", "KernelLSH"):
+            add(
+                Spec(
+                    f"hashing.{cls_name}.to_faiss",
+                    cls.to_faiss,
+                    {},
+                    call=lambda cls_name=cls_name: _index(cls_name).to_faiss(),
+                )
+            )
+    for enc in (
+        "RandomHyperplaneLSH",
+        "PCAHashing",
+        "ITQ",
+        "SpectralHashing",
+        "LinearSpectralHashing",
+        "KernelLSH",
+    ):
         for meth in ("project", "encode"):
             add(
                 Spec(
@@ -1302,7 +1421,14 @@ def _specs() -> list[Spec]:
     # ------------------------------------------------------------------ estimators' fit
     # test_common.py runs scikit-learn's checks; here the extreme-scale data of issue 10
     # (values near 1e300 and 1e-300) that must give finite output or a clear error
-    for enc in ("RandomHyperplaneLSH", "PCAHashing", "ITQ", "SpectralHashing", "LinearSpectralHashing", "KernelLSH"):
+    for enc in (
+        "RandomHyperplaneLSH",
+        "PCAHashing",
+        "ITQ",
+        "SpectralHashing",
+        "LinearSpectralHashing",
+        "KernelLSH",
+    ):
         add(
             Spec(
                 f"hashing.{enc}.fit",
@@ -1328,9 +1454,9 @@ def _specs() -> list[Spec]:
                 f"robotics.{name}.fit",
                 getattr(rb, name).fit,
                 {"X": Arr(xw, rows=True), "y": Arr(qw)},
-                call=lambda X, y, name=name: getattr(rb, name)(max_search_iter=10)
-                .fit(X, y)
-                .predict(X[:2]),
+                call=lambda X, y, name=name: (
+                    getattr(rb, name)(max_search_iter=10).fit(X, y).predict(X[:2])
+                ),
                 sklearn=True,
             )
         )
@@ -1349,7 +1475,9 @@ def _specs() -> list[Spec]:
                 f"input_noise.{name}.fit",
                 getattr(inn, name).fit,
                 {"X": Arr(X2, rows=True), "y": Arr(Y1)},
-                call=lambda X, y, name=name: _noise_model(name).fit(X, y).predict(X[:3], return_std=True),
+                call=lambda X, y, name=name: (
+                    _noise_model(name).fit(X, y).predict(X[:3], return_std=True)
+                ),
                 sklearn=True,
             )
         )
@@ -1367,7 +1495,9 @@ def _specs() -> list[Spec]:
                 "n_neighbors": Int(3, low=1, huge=10**8),
                 "weights": Opt("rbf", ("connectivity", "rbf")),
                 "gamma": Real(0.5, 0.0, include_low=False),
-                "algorithm": Opt("kd_tree", ("auto", "kd_tree", "ball_tree", "brute", "nn_descent")),
+                "algorithm": Opt(
+                    "kd_tree", ("auto", "kd_tree", "ball_tree", "brute", "nn_descent")
+                ),
                 "random_state": Fixed(0, "a seed"),
                 "n_jobs": Fixed(None, "checked by effective_n_jobs"),
             },
@@ -1389,7 +1519,11 @@ def _specs() -> list[Spec]:
         Spec(
             "semi_supervised.rbf_graph",
             ss.rbf_graph,
-            {"X": Arr(Xs[:8], fixed_axes=(1,)), "gamma": Real(0.5, 0.0, include_low=False), "Y": Arr(Xs[:5], fixed_axes=(1,))},
+            {
+                "X": Arr(Xs[:8], fixed_axes=(1,)),
+                "gamma": Real(0.5, 0.0, include_low=False),
+                "Y": Arr(Xs[:5], fixed_axes=(1,)),
+            },
         )
     )
     add(
@@ -1401,7 +1535,9 @@ def _specs() -> list[Spec]:
                 "kernel": Opt("knn", ("knn", "rbf")),
                 "n_neighbors": Int(3, low=1, huge=10**8),
                 "gamma": Real(0.5, 0.0, include_low=False),
-                "knn_algorithm": Opt("kd_tree", ("auto", "kd_tree", "ball_tree", "brute", "nn_descent")),
+                "knn_algorithm": Opt(
+                    "kd_tree", ("auto", "kd_tree", "ball_tree", "brute", "nn_descent")
+                ),
                 "random_state": Fixed(0, "a seed"),
                 "n_jobs": Fixed(None, "checked by effective_n_jobs"),
             },
@@ -1430,7 +1566,11 @@ def _specs() -> list[Spec]:
         Spec(
             "semi_supervised.spectral_code_matrix",
             ss.spectral_code_matrix,
-            {"A": Arr(np.array([[0.0, 1.0, 0.2], [1.0, 0.0, 0.5], [0.2, 0.5, 0.0]]), fixed_axes=(1,))},
+            {
+                "A": Arr(
+                    np.array([[0.0, 1.0, 0.2], [1.0, 0.0, 0.5], [0.2, 0.5, 0.0]]), fixed_axes=(1,)
+                )
+            },
         )
     )
     add(
@@ -1466,7 +1606,9 @@ def _specs() -> list[Spec]:
                 "Y": Arr(np.where(ys == 0, -1.0, 1.0)[:, None], ndim=(1, 2)),
                 "labelled": Bools(np.arange(30) % 5 == 0),
             },
-            call=lambda **kw: ss.LaplacianRLS(n_neighbors=3).fit_targets(**kw).decision_function(Xs[:3]),
+            call=lambda **kw: (
+                ss.LaplacianRLS(n_neighbors=3).fit_targets(**kw).decision_function(Xs[:3])
+            ),
             sklearn=True,
         )
     )
@@ -1498,7 +1640,13 @@ def _specs() -> list[Spec]:
     )
     for fn in ("load_auto_mpg", "load_boston", "load_concrete"):
         add(Spec(f"datasets.{fn}", getattr(ds, fn), {}))
-    add(Spec("datasets.load_cpu_performance", ds.load_cpu_performance, {"include_estimate": Fixed(True, "a flag")}))
+    add(
+        Spec(
+            "datasets.load_cpu_performance",
+            ds.load_cpu_performance,
+            {"include_estimate": Fixed(True, "a flag")},
+        )
+    )
     add(
         Spec(
             "datasets.load_rdataset",
@@ -1515,13 +1663,23 @@ def _specs() -> list[Spec]:
         Spec(
             "datasets.load_sslbook",
             ds.load_sslbook,
-            {"name": Opt("g241c", tuple(ds.SSL_BOOK_SETS)), "split": Int(0, low=0, high=11), "n_labels": Fixed(10, "10 or 100")},
+            {
+                "name": Opt("g241c", tuple(ds.SSL_BOOK_SETS)),
+                "split": Int(0, low=0, high=11),
+                "n_labels": Fixed(10, "10 or 100"),
+            },
         )
     )
 
     # ------------------------------------------------------------------ utils
     add(Spec("utils.all_estimators", ut.all_estimators, {}))
-    add(Spec("utils.effective_n_jobs", ut.effective_n_jobs, {"n_jobs": Fixed(2, "None or an int"), "name": Fixed("n_jobs", "the argument's name")}))
+    add(
+        Spec(
+            "utils.effective_n_jobs",
+            ut.effective_n_jobs,
+            {"n_jobs": Fixed(2, "None or an int"), "name": Fixed("n_jobs", "the argument's name")},
+        )
+    )
     add(
         Spec(
             "utils.check_array_arg",
@@ -1538,8 +1696,29 @@ def _specs() -> list[Spec]:
             },
         )
     )
-    add(Spec("utils.check_bool_array_arg", ut.check_bool_array_arg, {"value": Bools(np.array([True, False]), length=False), "name": Fixed("value"), "ndim": Fixed(1)}))
-    add(Spec("utils.check_int_arg", ut.check_int_arg, {"value": Int(3, low=1, high=5), "name": Fixed("value"), "low": Fixed(1), "high": Fixed(5)}))
+    add(
+        Spec(
+            "utils.check_bool_array_arg",
+            ut.check_bool_array_arg,
+            {
+                "value": Bools(np.array([True, False]), length=False),
+                "name": Fixed("value"),
+                "ndim": Fixed(1),
+            },
+        )
+    )
+    add(
+        Spec(
+            "utils.check_int_arg",
+            ut.check_int_arg,
+            {
+                "value": Int(3, low=1, high=5),
+                "name": Fixed("value"),
+                "low": Fixed(1),
+                "high": Fixed(5),
+            },
+        )
+    )
     add(
         Spec(
             "utils.check_scalar_arg",
@@ -1554,8 +1733,25 @@ def _specs() -> list[Spec]:
             },
         )
     )
-    add(Spec("utils.check_option", ut.check_option, {"value": Opt("linear", ("linear", "rational")), "name": Fixed("value"), "options": Fixed(("linear", "rational"))}))
-    add(Spec("utils.check_same_length", ut.check_same_length, {}, call=lambda: ut.check_same_length(a=[1, 2], b=[3, 4])))
+    add(
+        Spec(
+            "utils.check_option",
+            ut.check_option,
+            {
+                "value": Opt("linear", ("linear", "rational")),
+                "name": Fixed("value"),
+                "options": Fixed(("linear", "rational")),
+            },
+        )
+    )
+    add(
+        Spec(
+            "utils.check_same_length",
+            ut.check_same_length,
+            {},
+            call=lambda: ut.check_same_length(a=[1, 2], b=[3, 4]),
+        )
+    )
     return specs
 
 
@@ -1646,7 +1842,9 @@ def _params(spec_name: str, variant: Variant):
 
 
 #: Failing cases of other branches' families: ``"spec(arg:variant)" -> branch``.
-XFAIL: dict[str, str] = {}
+XFAIL: dict[str, str] = {
+    case: branch for branch, cases in XFAIL_BY_BRANCH.items() for case in cases
+}
 
 
 def _public_callables() -> list[str]:
@@ -1729,6 +1927,15 @@ def test_valid_baseline_runs_and_is_finite(spec_name):
 
 
 CASES = [_params(s.name, v) for s in SPECS for v in variants(s)]
+
+
+def test_xfail_marks_name_existing_cases_of_other_branches_only():
+    # a stale id (a renamed case) or a mark on a family this branch fixes is a mistake
+    ids = {f"{s.name}({v.id})" for s in SPECS for v in variants(s)}
+    stale = sorted(set(XFAIL) - ids)
+    assert not stale, f"xfail ids without a case: {stale[:10]}"
+    for case, branch in XFAIL.items():
+        assert OWNER.get(case.split(".", 1)[0]) == branch, case
 
 
 @pytest.mark.parametrize(("spec_name", "variant"), CASES)

@@ -104,7 +104,7 @@ def test_fused_profiles_equal_the_generic_profile_path(rng, kernel):
         lambda r2, order: _radial_profile(kernel, r2, order), kernel.length_scale, X, Y, S
     )
     np.testing.assert_allclose(fused, generic, rtol=1e-12, atol=1e-14)
-    with pytest.raises(ValueError, match="profile=.gauss. is not a valid option"):
+    with pytest.raises(ValueError, match=r"profile='gauss' is not a valid option"):
         radial_hessian_trace("gauss", 1.0, X, Y, S)
 
 

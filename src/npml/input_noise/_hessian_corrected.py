@@ -19,6 +19,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel as C
 from sklearn.utils._param_validation import HasMethods
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..utils import check_array_arg
 from ._hessian_trace import _model_trace
 from ._hessians import check_hessian_support, check_input_noise, power_of_two_scale
 
@@ -125,6 +126,7 @@ default=0.0
         """
         self._validate_params()
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
+        y = check_array_arg(y, "y", ndim=(1, 2))  # scikit-learn passes string arrays through
         S = check_input_noise(self.input_noise, X.shape[1])
         base = default_gp() if self.estimator is None else clone(self.estimator)
         check_hessian_support(base)  # refuse before a possibly slow fit, saying why

@@ -184,9 +184,7 @@ def radial_hessian_trace(
     if isinstance(profile, str):
         profile = check_option(profile, "profile", RADIAL_KINDS)
     elif not callable(profile):
-        raise ValueError(
-            f"profile must be a callable or one of {RADIAL_KINDS}; got {profile!r}."
-        )
+        raise ValueError(f"profile must be a callable or one of {RADIAL_KINDS}; got {profile!r}.")
     X = check_array_arg(X, "X", ndim=2, max_abs=_MAX_ABS)
     d = X.shape[1]
     Y = check_array_arg(Y, "Y", ndim=2, max_abs=_MAX_ABS)

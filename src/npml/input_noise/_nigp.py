@@ -25,6 +25,7 @@ from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..gaussian_process import check_supported_kernel
+from ..utils import check_array_arg
 from ._hessians import power_of_two_scale
 from ._marginal_likelihood import (
     KernelGram,
@@ -200,6 +201,7 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         """
         self._validate_params()
         X, y = validate_data(self, X, y, y_numeric=True)
+        y = check_array_arg(y, "y", ndim=1)  # scikit-learn passes string arrays through
         d = X.shape[1]
         rng = check_random_state(self.random_state)
         # Extreme scales (|values| near 1e300, whose squares overflow) are divided by a

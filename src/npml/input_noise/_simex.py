@@ -277,6 +277,7 @@ default=0.0
         """
         self._validate_params()
         X, y = validate_data(self, X, y, y_numeric=True, multi_output=True)
+        y = check_array_arg(y, "y", ndim=(1, 2))  # scikit-learn passes string arrays through
         if y.ndim == 2 and y.shape[1] == 1:
             y = y[:, 0]
         target_scale = power_of_two_scale(y)

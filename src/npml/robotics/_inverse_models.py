@@ -37,13 +37,13 @@ from sklearn.utils._available_if import available_if
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..utils import check_array_arg, check_same_length
 from ..gaussian_process import (
     check_supported_kernel,
     kernel_derivatives,
     kernel_expansion,
     predict_gradient,
 )
+from ..utils import check_array_arg, check_same_length
 
 __all__ = ["ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"]
 
@@ -85,9 +85,7 @@ def _vector(value, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be one row of shape (d,) or (1, d); got {v.shape}.")
     v = v.reshape(-1)
     if v.size and float(np.max(np.abs(v))) > _MAX_ABS:  # NaN: callers check finiteness
-        raise ValueError(
-            f"{name} has entries above {_MAX_ABS:.0e} in magnitude; rescale the data."
-        )
+        raise ValueError(f"{name} has entries above {_MAX_ABS:.0e} in magnitude; rescale the data.")
     return v
 
 
@@ -137,7 +135,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             self._validate_params()
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
             _check_magnitude(X, "X")
-            _check_magnitude(y, "y")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
             self._y_1d = y.ndim == 1
             Q = y.reshape(y.shape[0], -1).astype(float)
             self.n_joints_ = Q.shape[1]
@@ -531,7 +529,7 @@ class ForwardModelIK(_EnergyIK):
                 self._validate_params()
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
             _check_magnitude(X, "X")
-            _check_magnitude(y, "y")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
             Q = y.reshape(y.shape[0], -1).astype(float)
             if first:
                 # a fixed scaling and offset (the first batch's) keep searches comparable

@@ -31,6 +31,8 @@ from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
+from ..utils import check_array_arg
+
 __all__ = ["LinearTaskAlignment"]
 
 
@@ -124,13 +126,10 @@ class LinearTaskAlignment(MultiOutputMixin, RegressorMixin, BaseEstimator):
         else:
             X = validate_data(self, X)
             y = check_array(y, ensure_2d=False, input_name="y")
-        for name, A in (("X", X), ("y", y)):
-            big = float(np.max(np.abs(A))) if A.size else 0.0
-            if big > 1e150:
-                raise ValueError(
-                    f"{name} has entries of magnitude {big:.3g}, above 1e+150, where the "
-                    "covariances would overflow; rescale the data."
-                )
+        # magnitudes whose covariances would overflow are refused; string arrays, which
+        # scikit-learn passes through as y, too
+        X = check_array_arg(X, "X", ndim=2, max_abs=1e150)
+        y = check_array_arg(y, "y", ndim=(1, 2), max_abs=1e150)
         self._y_1d = y.ndim == 1
         T = y.reshape(y.shape[0], -1).astype(float)
         J = self.n_components
