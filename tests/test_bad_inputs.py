@@ -2020,3 +2020,55 @@ def test_forward_model_ik_fit_failing_inside_the_regressor_changes_nothing():
         model.fit(X * 3.0 + 1.0, Q)  # other scalers: a half-done fit would move predictions
     _assert_same_state(before, model)
     np.testing.assert_array_equal(model.predict(X[30:33]), pred)
+
+
+# ============================================================================ issue examples
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: _ss().knn_graph(X2, 3, weights="rfb"), r"weights='rfb'.*Did you mean 'rbf'"),
+        (lambda: _ss().knn_graph(X2, 0), r"n_neighbors must be an integer in \[1"),
+        (lambda: _ss().class_similarity(X2, Y1 > 0, [False, True], kind="x"), "kind='x'"),
+        (
+            lambda: _ss().graph_laplacian(np.array([[0.0, np.nan], [np.nan, 0.0]])),
+            "W contains NaN",
+        ),
+        (
+            lambda: _inn().extrapolate([0.0, 1.0, 2.0], [1.0, 2.0, 3.5], kind="quadratc"),
+            "Did you mean 'quadratic'",
+        ),
+        (
+            lambda: _rb().DHArm(np.where(np.eye(7, 3) > 0, np.nan, 0.1), np.ones((7, 2))),
+            "dh contains NaN",
+        ),
+    ],
+    ids=[
+        "knn_graph-rfb",
+        "knn_graph-k0",
+        "class_similarity-x",
+        "laplacian-nan",
+        "quadratc",
+        "dh-nan",
+    ],
+)
+def test_the_issues_examples_are_refused_naming_the_argument(call, message):
+    with pytest.raises(ValueError, match=message):
+        call()
+
+
+def _ss():
+    import npml.semi_supervised as ss
+
+    return ss
+
+
+def _inn():
+    import npml.input_noise as inn
+
+    return inn
+
+
+def _rb():
+    import npml.robotics as rb
+
+    return rb
