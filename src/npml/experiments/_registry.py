@@ -265,7 +265,7 @@ SECTION_MODULES: dict[str, tuple[str, ...]] = {
         "npml.experiments.robotics_transfer",
     ),
     "input-noise": ("npml.experiments.input_noise", "npml.experiments.input_noise_table"),
-    "hashing": ("npml.experiments.hashing",),
+    "hashing": ("npml.experiments.hashing", "npml.experiments.hashing_search"),
     "semi-supervised": ("npml.experiments.semi_supervised",),
 }
 
