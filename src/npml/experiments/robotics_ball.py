@@ -44,6 +44,9 @@ PENDULUM_PERIOD = 2 * np.pi * np.sqrt(0.20 / 9.81)
 #: 24 s revolution), at most an eighth of a revolution (faster references average the same
 #: point of the last few revolutions instead).
 MAX_PHASE_TOLERANCE = np.pi / 4
+#: Length scales (rad) of the handover check: the report's one setting and a tenfold
+#: shorter one (the fast orbit spans only a few hundredths of a radian in joint space).
+HANDOVER_LENGTH_SCALES = (1.0, 0.1)
 #: Reference protocol: the circle grows from its centre in 6 s at the slow speed; the fast
 #: setting then speeds up smoothly from 24 s to 0.62 s per revolution.
 RAMP_IN, SPEED_RAMP_START = 6.0, 8.0
@@ -95,10 +98,18 @@ def _ball_run(
     ramp: float,
     frames: int = 0,
     seed_stream: str = "ball-seed",
+    handover: float | None = None,
+    gp_params: dict | None = None,
 ) -> dict:
     """One tracking run: ``learner_kind`` "phase" (on-line GP on phase-locked averages),
     "raw" (on-line GP on raw samples) or "oracle" (the exact steady-state model); ``speed``
-    "slow", "fast" or a constant period (s)."""
+    "slow", "fast" or a constant period (s).
+
+    ``handover`` (s, with "phase"): the exact model drives until then while the on-line GP
+    learns from the motion it produces; from then on the GP drives (and keeps learning).
+    At the handover the GP is compared with the exact model on the last revolution's
+    postures (prediction error, and the ball's response to the joint motions that move it
+    radially and along the circle).  ``gp_params`` overrides entries of ``BALL_GP``."""
     from sklearn.gaussian_process.kernels import RBF
     from sklearn.gaussian_process.kernels import ConstantKernel as C
 
@@ -117,17 +128,21 @@ def _ball_run(
     ref = _ball_reference(speed, ramp)
     seed_s = 0.0
     learner = None
-    if learner_kind == "oracle":
-        if speed == "slow":
-            model = HangingBallModel(kin)
-            target = ref.position
-        else:
-            model = ConicalPendulumModel(kin, BALL_CIRCLE["centre"], 2 * np.pi / 24.0)
 
-            def target(t, _m=model):
-                if np.ndim(t) == 0:  # the exact model follows the reference's speed
-                    _m.angular_speed = float(ref.angular_speed(t))
-                return ref.position(t)
+    def exact_model():
+        if speed == "slow":
+            return HangingBallModel(kin), ref.position
+        m = ConicalPendulumModel(kin, BALL_CIRCLE["centre"], 2 * np.pi / 24.0)
+
+        def target(t, _m=m):
+            if np.ndim(t) == 0:  # the exact model follows the reference's speed
+                _m.angular_speed = float(ref.angular_speed(t))
+            return ref.position(t)
+
+        return m, target
+
+    if learner_kind == "oracle":
+        model, target = exact_model()
     else:
         sim.reset(HOME)
         spread = np.zeros(7)
@@ -142,7 +157,7 @@ def _ball_run(
             hold=BALL_SEED["hold"],
             point="ball",
         )
-        g = BALL_GP
+        g = {**BALL_GP, **(gp_params or {})}
         gp = SparseOnlineGPRegressor(
             C(g["signal_var"], "fixed") * RBF(g["length_scale"], "fixed"),
             alpha=g["alpha"],
@@ -163,15 +178,33 @@ def _ball_run(
             batch=5 if phase else 10,
         )
         target = ref.position
-    ik = DampedLeastSquaresIK(
-        model,
-        damping=BALL_IK["damping"],
-        n_iter=BALL_IK["n_iter"],
-        active_joints=BALL_JOINTS,
-        joint_limits=kin.joint_limits,
-        home=HOME,
-        home_gain=BALL_IK["home_gain"],
-    )
+    ik_kw = {
+        "damping": BALL_IK["damping"],
+        "n_iter": BALL_IK["n_iter"],
+        "active_joints": BALL_JOINTS,
+        "joint_limits": kin.joint_limits,
+        "home": HOME,
+        "home_gain": BALL_IK["home_gain"],
+    }
+    ik = DampedLeastSquaresIK(model, **ik_kw)
+    orbit_q: list[np.ndarray] = []
+    check: dict = {}
+    if handover is not None:
+        exact, target = exact_model()
+        learned_ik, exact_ik = ik, DampedLeastSquaresIK(exact, **ik_kw)
+        last_rev = float(2 * np.pi / ref.angular_speed(handover))
+
+        class _Handover:
+            """The exact model's inversion until ``handover``, the GP's from then on."""
+
+            def solve(self, x, q):
+                if sim.time < handover:
+                    return exact_ik.solve(x, q)
+                if not check:  # the GP against the exact model, just before it drives
+                    check.update(_model_check(model, exact, orbit_q))
+                return learned_ik.solve(x, q)
+
+        ik = _Handover()
     # frames of the last revolution (a film strip of the arm with the ball)
     n_ticks = round(duration / sim.dt)
     period_ticks = round(float(2 * np.pi / ref.angular_speed(duration)) / sim.dt)
@@ -183,6 +216,8 @@ def _ball_run(
     def on_tick(k, s, q_des):
         if learner is not None:
             learner(k, s, q_des)
+        if handover is not None and k % 25 == 0 and handover - last_rev <= s.time < handover:
+            orbit_q.append(s.q.copy())
         if k in shot_ticks:
             images[k] = s.render(320, 240)
 
@@ -212,6 +247,10 @@ def _ball_run(
         "cpu_s": cpu,
         "diverged": diverged,
     }
+    if handover is not None:
+        out["handover_s"] = handover
+        out["gp_params"] = {**BALL_GP, **(gp_params or {})}
+        out["check"] = dict(check)
     if learner is not None:
         out["basis_t"] = np.asarray(learner.times_) + seed_s
         out["basis"] = np.asarray(learner.basis_sizes_)
@@ -256,10 +295,63 @@ def _ball_run(
             "ball_path": log.ball[final][:: max(1, final.sum() // 400)],
             "ee_path": log.ee[final][:: max(1, final.sum() // 400)],
             "realtime_factor_cpu": duration / cpu,
-            "frames": [images[k] for k in sorted(images)],
+            "frames": [_png(images[k]) for k in sorted(images)],
         }
     )
+    if handover is not None:
+        before = (log.t >= handover - 10.0) & (log.t < handover)
+        after = (log.t >= handover) & (log.t < handover + 10.0)
+        out["rms_ball_before_mm"] = float(np.sqrt(np.mean(eb[before] ** 2)))
+        out["rms_ball_after_mm"] = float(np.sqrt(np.mean(eb[after] ** 2)))
     return out
+
+
+def _model_check(model, exact, postures: list[np.ndarray]) -> dict:
+    """The learned forward model against the exact one at ``postures`` (on the orbit).
+
+    For each posture: the distance between the two predictions of the ball (mm), and the
+    gains of the learned model along the joint motions that move the exact model's ball by
+    a unit step radially (away from the circle's centre) and along the circle (1: right).
+    """
+    c = np.asarray(BALL_CIRCLE["centre"])
+    err, radial, tangential = [], [], []
+    for q in postures:
+        xe, Je = exact.position_and_jacobian(q)
+        xl, Jl = model.position_and_jacobian(q)
+        Je, Jl = Je[:, BALL_JOINTS], Jl[:, BALL_JOINTS]
+        u = np.r_[(xe - c)[:2], 0.0]
+        u /= np.linalg.norm(u)
+        v = np.array([-u[1], u[0], 0.0])
+        err.append(1000 * float(np.linalg.norm(xl - xe)))
+        radial.append(float(u @ Jl @ np.linalg.pinv(Je) @ u))
+        tangential.append(float(v @ Jl @ np.linalg.pinv(Je) @ v))
+    return {
+        "n_postures": len(postures),
+        "prediction_mm": float(np.sqrt(np.mean(np.square(err)))) if err else None,
+        "radial_gain": float(np.median(radial)) if radial else None,
+        "tangential_gain": float(np.median(tangential)) if tangential else None,
+    }
+
+
+def _png(image: np.ndarray) -> str:
+    """An RGB frame as base64 PNG text (metrics are JSON; a raw frame is 230k numbers)."""
+    import base64
+    import io
+
+    from matplotlib.image import imsave
+
+    buf = io.BytesIO()
+    imsave(buf, np.asarray(image, dtype=np.uint8), format="png")
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _unpng(text: str) -> np.ndarray:
+    import base64
+    import io
+
+    from matplotlib.image import imread
+
+    return imread(io.BytesIO(base64.b64decode(text)), format="png")
 
 
 #: Simulated seconds per run (quick, full); the report: 4 minutes slow, 20 minutes fast.
@@ -334,6 +426,37 @@ def figure_three(ctx: Context) -> dict:
     runs = {}
     for speed, kind, dur, frames in ctx.progress(plan, "ball on a string"):
         runs[f"{speed}-{kind}"] = _ball_run(ctx, speed, kind, dur, D["ramp"], frames)
+    # can a forward model of the joints alone hold the fast orbit at all? the exact model
+    # drives while the on-line GP learns from the steady orbit it produces, then the GP
+    # takes over (the report's setting, and a tenfold shorter length scale)
+    handovers = []
+    t_hand = SPEED_RAMP_START + D["ramp"] + (30.0 if not ctx.quick else 10.0)
+    for ls in ctx.progress(HANDOVER_LENGTH_SCALES, "handover"):
+        run = _ball_run(
+            ctx,
+            "fast",
+            "phase",
+            t_hand + 20.0,
+            D["ramp"],
+            handover=t_hand,
+            gp_params={"length_scale": ls},
+        )
+        handovers.append(
+            {
+                k: run.get(k)
+                for k in (
+                    "gp_params",
+                    "handover_s",
+                    "duration",
+                    "check",
+                    "rms_ball_before_mm",
+                    "rms_ball_after_mm",
+                    "rms_ball_final_mm",
+                    "n_basis_final",
+                    "diverged",
+                )
+            }
+        )
     # the slow on-line run again from other seed motions: how much the result depends on
     # the 10 s of babbling it starts from
     repeats = []
@@ -361,6 +484,7 @@ def figure_three(ctx: Context) -> dict:
         sweep.append(row)
     return {
         "runs": runs,
+        "handovers": handovers,
         "slow_repeats": repeats,
         "sweep": sweep,
         "sweep_s": D["sweep_s"],
@@ -496,7 +620,7 @@ def _(m: dict, ctx: Context) -> Result:
             1, len(shots), figsize=(2.6 * len(shots), 2.3), layout="constrained", squeeze=False
         )
         for i, (ax, im) in enumerate(zip(axs[0], shots, strict=True)):
-            ax.imshow(np.asarray(im, dtype=np.uint8))
+            ax.imshow(_unpng(im) if isinstance(im, str) else np.asarray(im, dtype=np.uint8))
             ax.set_axis_off()
             ax.set_title(
                 "slow, on-line GP (end)"
@@ -609,6 +733,71 @@ def _(m: dict, ctx: Context) -> Result:
         + render_note
     )
     fb = f.get("breakdown_period_s")
+    hands = m.get("handovers", [])
+    hand_rows = [
+        [
+            f"{h['gp_params']['length_scale']:g}",
+            f"{h['handover_s']:.0f}",
+            _fmt_run(h, "rms_ball_before_mm"),
+            "diverged" if h.get("diverged") else _fmt_run(h, "rms_ball_after_mm"),
+            _fmt_run(h["check"], "prediction_mm"),
+            _fmt_run(h["check"], "radial_gain", "{:.2f}"),
+            _fmt_run(h["check"], "tangential_gain", "{:.2f}"),
+            h.get("n_basis_final", "-"),
+        ]
+        for h in hands
+    ]
+
+    def _held(h):
+        return not h.get("diverged") and h["rms_ball_after_mm"] < 20.0
+
+    hand_fails = bool(hands) and not any(_held(h) for h in hands)
+    hand_text = "; ".join(
+        f"length scale {h['gp_params']['length_scale']:g} rad: ball "
+        f"{h['rms_ball_before_mm']:.1f} mm under the exact model, "
+        + ("diverged" if h.get("diverged") else f"{h['rms_ball_after_mm']:.0f} mm")
+        + " in the 10 s after the GP takes over (on the orbit: prediction off by "
+        f"{h['check']['prediction_mm']:.0f} mm, radial gain {h['check']['radial_gain']:.1f}, "
+        f"gain along the circle {h['check']['tangential_gain']:.2f}; exact: 1 and 1)"
+        for h in hands
+    )
+    tables = []
+    if hands:
+        tables.append(
+            Table(
+                "Handover at 0.62 s per revolution: the exact model drives (through the "
+                "24 s to 0.62 s speed ramp) while the on-line GP learns from the motion it "
+                "produces; then the GP drives and keeps learning.  At the handover the GP "
+                "is compared with the exact model at the last revolution's postures",
+                [
+                    "GP length scale (rad)",
+                    "handover (s)",
+                    "ball RMS, last 10 s before (mm)",
+                    "ball RMS, first 10 s after (mm)",
+                    "GP prediction vs exact, on the orbit (mm RMS)",
+                    "GP gain, radial (exact: 1)",
+                    "GP gain, along the circle (exact: 1)",
+                    "basis vectors, end",
+                ],
+                hand_rows,
+                note="Gain: the GP's predicted ball motion along the direction in which the "
+                "exact model's joint motion (least-squares, joints 1-4) moves the ball by one "
+                "unit.  Other settings as in the first table.",
+            )
+        )
+    if hands:
+        worst = max(np.inf if h.get("diverged") else h["rms_ball_after_mm"] for h in hands)
+        best = min(np.inf if h.get("diverged") else h["rms_ball_after_mm"] for h in hands)
+        summary += (
+            f" Handed the fast orbit by the exact model (ball within "
+            f"{max(h['rms_ball_before_mm'] for h in hands):.1f} mm), the on-line GP trained "
+            f"on it loses the ball as soon as it drives ({best:.0f}-{worst:.0f} mm over the "
+            "next 10 s, at both length scales tried): a forward model of the joints alone, "
+            "fed one small orbit, does not determine the ball's response across the circle."
+            if hand_fails
+            else " Handed the fast orbit by the exact model, the on-line GP holds it "
+            f"({best:.1f} mm at best over the next 10 s)."
+        )
     return Result(
         summary=summary,
         figures=figures,
@@ -677,6 +866,7 @@ def _(m: dict, ctx: Context) -> Result:
                 "steady orbits for a given flange circle; the middle one, between the fold "
                 "and the free conical orbit, is a saddle.",
             ),
+            *tables,
         ],
         comparisons=[
             Comparison.judged(
@@ -763,6 +953,24 @@ def _(m: dict, ctx: Context) -> Result:
                     if fb
                     else "the error stays above 2 cm."
                 ),
+            ),
+            Comparison.judged(
+                "a forward GP of the joints alone at 0.62 s per revolution (handover from "
+                "the exact model)",
+                "(not in the report: our check of the model class)",
+                hand_text or "not run",
+                not hand_fails,
+                if_agrees="Trained on the exact controller's steady orbit, the GP holds the "
+                "ball once it drives: the representation suffices and the failure above "
+                "lies in learning from the model's own motion.",
+                if_differs="Even trained on line on the exact controller's steady orbit, "
+                "the GP loses the ball within seconds of taking over, so the failure is "
+                "the model's, not the learning loop's: the training pairs all lie on one "
+                "small flange circle (a few hundredths of a radian in joint space), which "
+                "fixes how the ball moves along the circle but not how it moves across it; "
+                "the GP's guess of the radial gain is off by the factor in the table, and "
+                "with the long length scale it also flattens the steep map along the circle "
+                "(a 2 cm flange circle carries a 20 cm ball circle).",
             ),
         ],
     )
