@@ -81,6 +81,40 @@ def test_fig3_on_line_forward_model(fig3):
     assert np.all(np.asarray(fast["basis"]) <= m["gp"]["capacity"])
 
 
+def test_fig3_handover_from_the_exact_model(fig3):
+    m, result = fig3
+    hands = m["handovers"]
+    assert [h["gp_params"]["length_scale"] for h in hands] == [1.0, 0.1]
+    for h in hands:
+        # before the handover the exact model drives the ball onto the fast orbit
+        assert h["rms_ball_before_mm"] < 5.0
+        c = h["check"]
+        assert c["n_postures"] >= 8  # one revolution's postures, every 50 ms
+        # the learned model is compared with the exact one on the orbit: finite numbers,
+        # and the gain along the circle of the right sign (the data fix that direction)
+        assert c["prediction_mm"] > 0 and np.isfinite(c["radial_gain"])
+        assert 0 < c["tangential_gain"] < 2
+        assert h.get("diverged") or h["rms_ball_after_mm"] > 0
+    # the shorter length scale resolves the steep map along the small orbit better
+    assert hands[1]["check"]["prediction_mm"] < hands[0]["check"]["prediction_mm"]
+    assert any("handover" in c.quantity for c in result.comparisons)
+
+
+def test_fig3_rendered_frames(fig3):
+    from npml.experiments.robotics_ball import _unpng
+    from npml.sim import render_available
+
+    m, result = fig3
+    frames = m["runs"]["fast-oracle"]["frames"] + m["runs"]["slow-phase"]["frames"]
+    if not render_available():
+        assert frames == [] and "ball_frames" not in result.figures
+        return
+    assert len(frames) == 5 and "ball_frames" in result.figures
+    for text in frames:
+        im = _unpng(text)
+        assert im.shape[:2] == (240, 320) and im.std() > 0  # a picture, not a blank
+
+
 def test_fig4_alignment_of_the_dynamic_arms():
     m, result = run_experiment("robotics/fig4-alignment", quick=True)
     assert max(m["analytic_rms_mm"].values()) < 1.0  # both analytical controllers track

@@ -90,6 +90,10 @@ def _steady_flange(ref, t: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Seed motions already simulated, by (seed, experiment key, stream).
+_SEED_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
 def _ball_run(
     ctx: Context,
     speed,
@@ -144,19 +148,24 @@ def _ball_run(
     if learner_kind == "oracle":
         model, target = exact_model()
     else:
-        sim.reset(HOME)
-        spread = np.zeros(7)
-        spread[BALL_JOINTS] = BALL_SEED["spread"]
         seed_s = BALL_SEED["seconds"]
-        Xb, Qb = motor_babbling(
-            sim,
-            ctrl,
-            seed_s,
-            rng=ctx.rng(seed_stream),  # the same seed motion for every run but the repeats
-            spread=spread,
-            hold=BALL_SEED["hold"],
-            point="ball",
-        )
+        # the same seed motion for every run but the repeats: simulated once (MuJoCo is
+        # deterministic, so a rerun would give the same samples)
+        cache_key = (ctx.seed, ctx.key, seed_stream)
+        if cache_key not in _SEED_CACHE:
+            sim.reset(HOME)
+            spread = np.zeros(7)
+            spread[BALL_JOINTS] = BALL_SEED["spread"]
+            _SEED_CACHE[cache_key] = motor_babbling(
+                sim,
+                ctrl,
+                seed_s,
+                rng=ctx.rng(seed_stream),
+                spread=spread,
+                hold=BALL_SEED["hold"],
+                point="ball",
+            )
+        Xb, Qb = _SEED_CACHE[cache_key]
         g = {**BALL_GP, **(gp_params or {})}
         gp = SparseOnlineGPRegressor(
             C(g["signal_var"], "fixed") * RBF(g["length_scale"], "fixed"),
@@ -362,7 +371,7 @@ _BALL_DURATIONS = {
         "fast": 40.0,
         "ramp": 20.0,
         "pivot": 20.0,
-        "sweep": (6.0, 3.0),
+        "sweep": (),
         "sweep_s": 24.0,
         "slow_repeats": 0,
         "repeat_s": 48.0,
@@ -436,7 +445,7 @@ def figure_three(ctx: Context) -> dict:
             ctx,
             "fast",
             "phase",
-            t_hand + 20.0,
+            t_hand + 10.0,
             D["ramp"],
             handover=t_hand,
             gp_params={"length_scale": ls},
@@ -454,6 +463,8 @@ def figure_three(ctx: Context) -> dict:
                     "rms_ball_final_mm",
                     "n_basis_final",
                     "diverged",
+                    "per_second_rms_mm",
+                    "seed_seconds",
                 )
             }
         )
@@ -573,6 +584,19 @@ def _(m: dict, ctx: Context) -> Result:
             color=colours[key],
             lw=1,
             label=names[key],
+        )
+    for h, ls in zip(m.get("handovers", []), ("--", ":"), strict=False):
+        if h.get("per_second_rms_mm") is None:
+            continue
+        e = np.asarray(h["per_second_rms_mm"])
+        axes[2].semilogy(
+            np.arange(len(e)) + 0.5 + h["seed_seconds"],
+            np.maximum(e, 0.1),
+            color="tab:brown",
+            ls=ls,
+            lw=1,
+            label=f"fast, exact model, GP (ℓ = {h['gp_params']['length_scale']:g} rad) "
+            f"from {h['handover_s'] + h['seed_seconds']:.0f} s",
         )
     axes[2].set_xlabel("interaction time (s; on-line runs include the 10 s seed)")
     axes[2].set_ylabel("ball error, RMS per second (mm)")
