@@ -667,7 +667,12 @@ def _(m: dict, ctx: Context) -> Result:
                 f"{run['seed_seconds'] + run['duration']:.0f}",
                 "diverged"
                 if run.get("diverged")
-                else (f"{run['settle_s']:.0f}" if run["settled"] else "no"),
+                # settling onto a level of centimetres is no tracking: say so
+                else (
+                    f"no (level {run['rms_ball_final_mm']:.0f} mm)"
+                    if run["rms_ball_final_mm"] > 50.0
+                    else (f"{run['settle_s']:.0f}" if run["settled"] else "no")
+                ),
                 _fmt_run(run, "rms_ball_final_mm"),
                 _fmt_run(run, "max_ball_final_mm", "{:.0f}"),
                 _fmt_run(run, "rms_ee_final_mm"),
