@@ -1,8 +1,10 @@
-"""Numerical soak: one million on-line updates at capacity 50.
+"""Numerical soak: one million on-line updates of an i.i.d. 2-D stream at capacity 50.
 
-Checks after the stream: no NaN/inf in alpha, C, Q; C exactly symmetric; Q still the
-inverse of the basis Gram matrix; the posterior covariance of the basis K + K C K positive
-semi-definite; predictive variances positive; and the time taken.
+Checks after the stream: no NaN/inf; the Cholesky factor reproduces the Gram matrix of the
+basis; the whitened posterior covariance ``R R^T`` and the posterior covariance at the basis
+``K + K C K = (L R)(L R)^T`` are positive (semi-)definite; predictive stds are positive; and
+the time taken.  ``--numpy`` also soaks the numpy loop (``loop="numpy"``, the public switch).
+The correlated streams a robot produces are in ``bench_sogp_streams.py``.
 
 Run:  python bench/bench_sogp_million.py [--n 1000000] [--numpy]
 Writes bench/results/sogp_million.json.
@@ -19,17 +21,15 @@ import numpy as np
 from sklearn.gaussian_process.kernels import RBF
 from threadpoolctl import threadpool_limits
 
-import npml.gaussian_process._sparse_online as sogp_module
 from npml.gaussian_process import SparseOnlineGPRegressor
 
 OUT = Path(__file__).parent / "results"
 
 
-def soak(n: int, compiled: bool, seed: int = 0) -> dict:
-    sogp_module._USE_COMPILED = compiled
+def soak(n: int, loop: str, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     kernel = RBF(1.5)
-    gp = SparseOnlineGPRegressor(kernel, alpha=0.01, capacity=50, tol=1e-6)
+    gp = SparseOnlineGPRegressor(kernel, alpha=0.01, capacity=50, tol=1e-6, loop=loop)
     chunk = 100_000
     t0 = time.perf_counter()
     with threadpool_limits(1):
@@ -39,28 +39,30 @@ def soak(n: int, compiled: bool, seed: int = 0) -> dict:
             y = np.sin(X[:, 0]) + np.cos(X[:, 1]) + 0.1 * rng.standard_normal(m)
             gp.partial_fit(X, y)
     seconds = time.perf_counter() - t0
-    C, Q, B = gp.C_, gp.Q_, gp.basis_vectors_
+    L, R, B = gp.gram_cholesky_, gp.whitened_cov_sqrt_, gp.basis_vectors_
     Kb = kernel(B)
+    LR = L @ R
     Xt = rng.uniform(-5, 5, size=(2000, 2))
     mean, std = gp.predict(Xt, return_std=True)
     truth = np.sin(Xt[:, 0]) + np.cos(Xt[:, 1])
     inside = np.all(np.abs(Xt) <= 4, axis=1)
+    C = gp.C_
     out = {
-        "path": "compiled" if compiled else "numpy",
+        "loop": loop,
         "n_updates": n,
         "seconds": seconds,
         "updates_per_s": n / seconds,
         "n_basis": gp.n_basis_,
         "finite": bool(
-            np.all(np.isfinite(C)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(gp.alpha_))
+            np.all(np.isfinite(R)) and np.all(np.isfinite(gp.alpha_)) and np.all(np.isfinite(C))
         ),
         "C_symmetric": bool(np.array_equal(C, C.T)),
-        "max_abs_QK_minus_I": float(np.max(np.abs(Q @ Kb - np.eye(len(B))))),
-        "min_eig_posterior_cov_basis": float(np.linalg.eigvalsh(Kb + Kb @ C @ Kb).min()),
+        "max_abs_LLt_minus_K": float(np.max(np.abs(L @ L.T - Kb))),
+        "min_eig_whitened_cov": float(np.linalg.eigvalsh(R @ R.T).min()),
+        "min_eig_posterior_cov_basis": float(np.linalg.eigvalsh(LR @ LR.T).min()),
         "min_predictive_std": float(std.min()),
         "rmse_inside_domain": float(np.sqrt(np.mean((mean[inside] - truth[inside]) ** 2))),
     }
-    sogp_module._USE_COMPILED = True
     return out
 
 
@@ -69,9 +71,9 @@ def main():
     parser.add_argument("--n", type=int, default=1_000_000)
     parser.add_argument("--numpy", action="store_true", help="also soak the numpy loop")
     args = parser.parse_args()
-    runs = [soak(args.n, True)]
+    runs = [soak(args.n, "compiled")]
     if args.numpy:
-        runs.append(soak(args.n, False))
+        runs.append(soak(args.n, "numpy"))
     for r in runs:
         print(json.dumps(r, indent=1))
     OUT.mkdir(exist_ok=True)

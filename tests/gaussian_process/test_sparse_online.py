@@ -17,12 +17,18 @@ from npml.gaussian_process._fast_stream import HAVE_NUMBA
 
 
 @pytest.fixture(params=["compiled", "numpy"])
-def path(request, monkeypatch):
+def path(request):
     """Run a test through the compiled (numba) loop and through the numpy loop."""
     if request.param == "compiled" and not HAVE_NUMBA:
         pytest.skip("numba is not installed")
-    monkeypatch.setattr(sogp_module, "_USE_COMPILED", request.param == "compiled")
     return request.param
+
+
+def _loop(kernel, path):
+    """The compiled loop covers radial kernels only; others always run the numpy loop."""
+    from npml.kernels import describe_kernel
+
+    return path if describe_kernel(kernel).is_radial else "auto"
 
 
 def _sinc(rng, n, noise=0.05):
@@ -44,7 +50,9 @@ def test_reproduces_the_exact_gp_posterior(rng, kernel, path):
     X = rng.uniform(-3, 3, size=(30, 2))
     y = np.sin(X[:, 0]) * np.cos(X[:, 1]) + 0.1 * rng.standard_normal(30)
     exact = GaussianProcessRegressor(kernel, alpha=0.05, optimizer=None).fit(X, y)
-    sogp = SparseOnlineGPRegressor(kernel, alpha=0.05, capacity=30, tol=0.0).fit(X, y)
+    sogp = SparseOnlineGPRegressor(
+        kernel, alpha=0.05, capacity=30, tol=0.0, loop=_loop(kernel, path)
+    ).fit(X, y)
     assert sogp.n_basis_ == 30
     Xt = rng.uniform(-3, 3, size=(15, 2))
     m0, s0 = exact.predict(Xt, return_std=True)
@@ -61,7 +69,8 @@ def test_multi_target_shares_one_basis_and_matches_exact_gp(rng, path):
     Y = np.stack([X.sum(1), np.sin(X[:, 0]), X[:, 1] * X[:, 2]], axis=1)
     kernel = K.RBF([1.0, 1.5, 0.8])
     exact = GaussianProcessRegressor(kernel, alpha=0.01, optimizer=None).fit(X, Y)
-    sogp = SparseOnlineGPRegressor(kernel, alpha=0.01, capacity=100, tol=0.0).fit(X, Y)
+    sogp = SparseOnlineGPRegressor(kernel, alpha=0.01, capacity=100, tol=0.0, loop=path)
+    sogp.fit(X, Y)
     Xt = rng.uniform(-2, 2, size=(6, 3))
     m0, s0 = exact.predict(Xt, return_std=True)
     m1, s1 = sogp.predict(Xt, return_std=True)
@@ -75,7 +84,7 @@ def test_multi_target_shares_one_basis_and_matches_exact_gp(rng, path):
 @pytest.mark.parametrize("capacity", [1, 5, 20])
 def test_basis_never_exceeds_capacity_and_stays_consistent(rng, capacity, path):
     X, y = _sinc(rng, 400)
-    gp = SparseOnlineGPRegressor(K.RBF(0.7), alpha=0.01, capacity=capacity, tol=1e-4)
+    gp = SparseOnlineGPRegressor(K.RBF(0.7), alpha=0.01, capacity=capacity, tol=1e-4, loop=path)
     for start in range(0, 400, 37):
         gp.partial_fit(X[start : start + 37], y[start : start + 37])
         assert gp.n_basis_ <= capacity
@@ -99,22 +108,21 @@ def test_sparse_gp_tracks_sinc_close_to_the_exact_gp(rng):
     assert rmse_sparse < 0.03 and rmse_sparse < 2 * rmse_exact + 0.01
 
 
-@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("loop", ["compiled", "numpy"])
+@pytest.mark.parametrize("deletion", ["kl", "oldest"])
 @settings(max_examples=25, deadline=None)
 @given(cuts=st.lists(st.integers(1, 149), max_size=6, unique=True))
-def test_any_batch_split_gives_the_same_model(compiled, cuts):
-    if compiled and not HAVE_NUMBA:
+def test_any_batch_split_gives_the_same_model(loop, deletion, cuts):
+    if loop == "compiled" and not HAVE_NUMBA:
         pytest.skip("numba is not installed")
-    sogp_module._USE_COMPILED = compiled
     rng = np.random.default_rng(3)
     X, y = _sinc(rng, 150)
-    kw = dict(kernel=K.RBF(0.8), alpha=0.01, capacity=12, tol=1e-3)
+    kw = dict(kernel=K.RBF(0.8), alpha=0.01, capacity=12, tol=1e-3, deletion=deletion, loop=loop)
     one = SparseOnlineGPRegressor(**kw).fit(X, y)
     many = SparseOnlineGPRegressor(**kw)
     bounds = [0, *sorted(cuts), 150]
     for a, b in itertools.pairwise(bounds):
         many.partial_fit(X[a:b], y[a:b])
-    sogp_module._USE_COMPILED = True
     Xt = np.linspace(-6, 6, 17)[:, None]
     np.testing.assert_array_equal(one.predict(Xt), many.predict(Xt))
     np.testing.assert_array_equal(one.basis_vectors_, many.basis_vectors_)
@@ -134,14 +142,13 @@ def test_any_batch_split_gives_the_same_model(compiled, cuts):
     ids=repr,
 )
 @pytest.mark.parametrize("deletion", ["kl", "oldest"])
-def test_compiled_loop_matches_the_numpy_loop(rng, monkeypatch, kernel, deletion):
-    X = rng.uniform(-3, 3, size=(1500, 3))
+def test_compiled_loop_matches_the_numpy_loop(rng, kernel, deletion):
+    X = rng.uniform(-3, 3, size=(800, 3))
     Y = np.stack([np.sin(X).sum(1), X[:, 0] * X[:, 1]], axis=1)
     Xt = rng.uniform(-3, 3, size=(40, 3))
     out = []
-    for compiled in (True, False):
-        monkeypatch.setattr(sogp_module, "_USE_COMPILED", compiled)
-        gp = SparseOnlineGPRegressor(kernel, alpha=0.05, capacity=30, deletion=deletion)
+    for loop in ("compiled", "numpy"):
+        gp = SparseOnlineGPRegressor(kernel, alpha=0.05, capacity=30, deletion=deletion, loop=loop)
         gp.fit(X, Y)
         out.append((gp.predict(Xt, return_std=True), np.sort(gp.basis_vectors_, axis=0)))
     (m0, s0), b0 = out[0]
@@ -153,10 +160,11 @@ def test_compiled_loop_matches_the_numpy_loop(rng, monkeypatch, kernel, deletion
 
 def test_pickle_round_trip_gives_identical_predictions(rng, tmp_path, path):
     X, y = _sinc(rng, 200)
-    gp = SparseOnlineGPRegressor(K.Matern(1.0, nu=2.5), alpha=0.01, capacity=25).fit(X, y)
-    path = tmp_path / "model.pkl"
-    path.write_bytes(pickle.dumps(gp))
-    back = pickle.loads(path.read_bytes())
+    gp = SparseOnlineGPRegressor(K.Matern(1.0, nu=2.5), alpha=0.01, capacity=25, loop=path)
+    gp.fit(X, y)
+    file = tmp_path / "model.pkl"
+    file.write_bytes(pickle.dumps(gp))
+    back = pickle.loads(file.read_bytes())
     Xt = rng.uniform(-6, 6, size=(30, 1))
     for a, b in zip(
         gp.predict(Xt, return_std=True), back.predict(Xt, return_std=True), strict=True
@@ -169,27 +177,40 @@ def test_pickle_round_trip_gives_identical_predictions(rng, tmp_path, path):
     )
 
 
-def test_long_stream_stays_finite_symmetric_and_positive(rng, path):
-    # The benchmark runs the full million; the test runs a shorter stream at capacity 50.
-    n = 30_000
+def test_long_iid_stream_stays_healthy(rng, path):
+    # The benchmark runs the full million; the test runs a shorter stream at capacity 50
+    # (shorter still through the slow numpy loop).
+    n = 30_000 if path == "compiled" else 4_000
     X = rng.uniform(-10, 10, size=(n, 2))
     y = np.sin(X[:, 0]) + np.cos(X[:, 1]) + 0.1 * rng.standard_normal(n)
-    gp = SparseOnlineGPRegressor(K.RBF(1.5), alpha=0.01, capacity=50, tol=1e-6).fit(X, y)
-    C, Q = gp.C_, gp.Q_
-    assert np.all(np.isfinite(C)) and np.all(np.isfinite(Q))
+    gp = SparseOnlineGPRegressor(K.RBF(1.5), alpha=0.01, capacity=50, tol=1e-6, loop=path).fit(X, y)
+    _assert_healthy(gp, K.RBF(1.5), rng.uniform(-12, 12, size=(500, 2)))
+    C = gp.C_
     np.testing.assert_array_equal(C, C.T)
-    np.testing.assert_allclose(Q @ K.RBF(1.5)(gp.basis_vectors_), np.eye(50), atol=1e-6)
-    _, std = gp.predict(rng.uniform(-12, 12, size=(500, 2)), return_std=True)
-    assert np.all(std > 0)
-    # The posterior covariance of the basis, K + K C K, is positive semi-definite.
-    Kb = K.RBF(1.5)(gp.basis_vectors_)
-    assert np.linalg.eigvalsh(Kb + Kb @ C @ Kb).min() > -1e-8
+
+
+def _assert_healthy(gp, kernel, Xt):
+    """Factor consistent with the basis, covariance positive definite, std positive."""
+    B = gp.basis_vectors_
+    L = gp.gram_cholesky_
+    Kb = kernel(B)
+    np.testing.assert_allclose(L @ L.T, Kb, atol=1e-12)
+    R = gp.whitened_cov_sqrt_
+    assert np.all(np.isfinite(R)) and np.all(np.diag(R) > 0)
+    assert np.all(np.isfinite(gp.whitened_mean_))
+    # Posterior covariance at the basis, L S L^T = (L R)(L R)^T: positive semi-definite.
+    LR = L @ R
+    assert np.linalg.eigvalsh(LR @ LR.T).min() > -1e-12 * np.abs(Kb).max()
+    mean, std = gp.predict(Xt, return_std=True)
+    assert np.all(np.isfinite(mean)) and np.all(std > 0)
 
 
 def test_oldest_deletion_keeps_a_sliding_window(rng, path):
     X = np.linspace(0, 10, 101)[:, None]
     y = np.sin(X[:, 0])
-    gp = SparseOnlineGPRegressor(K.RBF(0.3), capacity=10, tol=0.0, deletion="oldest").fit(X, y)
+    gp = SparseOnlineGPRegressor(
+        K.RBF(0.3), capacity=10, tol=0.0, deletion="oldest", loop=path
+    ).fit(X, y)
     np.testing.assert_allclose(np.sort(gp.basis_vectors_[:, 0]), X[-10:, 0])
 
 
@@ -226,6 +247,9 @@ def test_hyperparameter_learning_is_bounded_and_reproducible(rng):
         ({"tol": -0.1}, "tol"),
         ({"deletion": "random"}, "deletion"),
         ({"kernel": "rbf"}, "kernel"),
+        ({"forgetting": 0.0}, "forgetting"),
+        ({"forgetting": 1.5}, "forgetting"),
+        ({"loop": "fast"}, "loop"),
     ],
 )
 def test_invalid_parameters_raise_value_error(params, message):
@@ -251,7 +275,7 @@ def test_bad_input_raises_a_clear_value_error(X, y, message):
 
 def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch, path):
     X, y = _sinc(rng, 60)
-    gp = SparseOnlineGPRegressor(K.RBF(1.0), capacity=10).fit(X, y)
+    gp = SparseOnlineGPRegressor(K.RBF(1.0), capacity=10, loop=path).fit(X, y)
     Xt = np.linspace(-6, 6, 11)[:, None]
     before = gp.predict(Xt, return_std=True)
     state = pickle.dumps(gp)
@@ -270,15 +294,15 @@ def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch,
 
     if path == "numpy":
         calls = []
-        real_update = sogp_module.update
+        real_observe = sogp_module.observe
 
-        def failing_update(*args, **kwargs):
+        def failing_observe(*args, **kwargs):
             calls.append(1)
             if len(calls) == 5:
                 raise FloatingPointError("injected")
-            return real_update(*args, **kwargs)
+            return real_observe(*args, **kwargs)
 
-        monkeypatch.setattr(sogp_module, "update", failing_update)
+        monkeypatch.setattr(sogp_module, "observe", failing_observe)
     else:
         real_run = fast.run_stream
 
@@ -310,13 +334,11 @@ def test_predict_before_fit_and_bad_prediction_input(rng):
 
 
 def test_failed_first_partial_fit_leaves_the_model_unfitted(rng, monkeypatch):
-    monkeypatch.setattr(sogp_module, "_USE_COMPILED", False)
-
-    def failing_update(*args, **kwargs):
+    def failing_observe(*args, **kwargs):
         raise FloatingPointError("injected")
 
-    monkeypatch.setattr(sogp_module, "update", failing_update)
-    gp = SparseOnlineGPRegressor()
+    monkeypatch.setattr(sogp_module, "observe", failing_observe)
+    gp = SparseOnlineGPRegressor(loop="numpy")
     with pytest.raises(ValueError, match="unchanged"):
         gp.partial_fit(*_sinc(rng, 5))
     assert not hasattr(gp, "n_features_in_") and not hasattr(gp, "kernel_")

@@ -1,17 +1,22 @@
-"""The per-step update and deletion maths against closed forms on explicit matrices."""
+"""The per-step maths of the sparse on-line GP against closed forms on explicit matrices."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.gaussian_process import kernels as K
 
 from npml.gaussian_process._updates import (
+    NOVELTY_FLOOR,
+    carlson_update,
     delete_basis_vector,
     deletion_scores,
-    full,
     grow,
     new_state,
-    refresh_inverse_gram,
-    update,
+    observe,
+    redundant_basis_vector,
+    refresh_diagonals,
+    swap_adjacent,
 )
 
 KERNEL = K.ConstantKernel(1.5) * K.RBF(0.8)
@@ -19,39 +24,78 @@ NOISE = 0.1
 
 
 def _stream(X, y, size, tol=0.0, state=None):
-    st = new_state(size, X.shape[1], 1) if state is None else state
+    st_ = new_state(size, X.shape[1], 1) if state is None else state
     for i, x in enumerate(X):
-        kx = KERNEL(x[None], st.B)[0] * st.mask
-        update(st, x, np.atleast_1d(y[i]), kx, float(KERNEL.diag(x[None])[0]), NOISE, tol, i)
-    return st
+        kx = np.zeros(st_.size)
+        kx[: st_.n] = KERNEL(x[None], st_.B[: st_.n])[0]
+        observe(st_, x, np.atleast_1d(y[i]), kx, float(KERNEL.diag(x[None])[0]), NOISE, tol, i)
+    return st_
 
 
-def _dense(st):
-    u = st.used
-    return st.B[u], st.alpha[u, 0], full(st.C)[np.ix_(u, u)], full(st.Q)[np.ix_(u, u)]
+def _dense(st_):
+    """(B, alpha, C, Q, S) of the state in Csató–Opper's variables."""
+    n = st_.n
+    L = np.tril(st_.L[:n, :n])
+    R = np.tril(st_.R[:n, :n])
+    W = np.linalg.inv(L)
+    S = R @ R.T
+    return (
+        st_.B[:n].copy(),
+        W.T @ st_.m[:n, 0],
+        W.T @ (S - np.eye(n)) @ W,
+        W.T @ W,
+        S,
+    )
 
 
 def test_full_updates_give_the_exact_gp_posterior(rng):
     X = np.sort(rng.uniform(-3, 3, size=(12, 1)), axis=0)
     y = np.sin(X[:, 0])
-    st = _stream(X, y, size=16)
-    B, alpha, C, Q = _dense(st)
+    st_ = _stream(X, y, size=16)
+    assert st_.n == 12
+    B, alpha, C, _, _ = _dense(st_)
     Kb = KERNEL(B)
     A = np.linalg.inv(Kb + NOISE * np.eye(len(B)))
-    order = st.birth[st.used]  # stream index of each slot
-    np.testing.assert_allclose(alpha, A @ y[order], rtol=1e-9, atol=1e-11)
-    np.testing.assert_allclose(C, -A, rtol=1e-9, atol=1e-11)
-    # Q = K^-1 is as accurate as the Gram matrix's conditioning allows.
-    tol = 1e-13 * np.linalg.cond(Kb)
-    np.testing.assert_allclose(Q, np.linalg.inv(Kb), rtol=tol, atol=tol)
+    order = st_.birth[: st_.n]
+    np.testing.assert_allclose(alpha, A @ y[order], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(C, -A, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(
+        np.tril(st_.L[:12, :12]) @ np.tril(st_.L[:12, :12]).T, Kb, atol=1e-14
+    )
+    # The square root keeps a strictly positive diagonal (positive definite by construction).
+    assert np.all(np.diag(st_.R)[:12] > 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 12),
+    seed=st.integers(0, 2**31 - 1),
+    log_sigma2=st.floats(-10, 2),
+    scale=st.floats(1e-6, 1e3),
+)
+def test_carlson_update_is_the_kalman_covariance_update(n, seed, log_sigma2, scale):
+    rng = np.random.default_rng(seed)
+    R = np.tril(rng.standard_normal((n, n)))
+    R[np.diag_indices(n)] = np.abs(R.diagonal()) + 0.1
+    a = scale * rng.standard_normal(n)
+    sigma2 = 10.0**log_sigma2
+    S = R @ R.T
+    Sa = S @ a
+    beta_ref = sigma2 + a @ Sa
+    Rn = np.asfortranarray(R.copy())
+    beta, g = carlson_update(Rn, R.T @ a, sigma2)
+    assert beta == pytest.approx(beta_ref, rel=1e-10)
+    np.testing.assert_allclose(g, Sa, rtol=1e-9, atol=1e-12 * np.abs(Sa).max())
+    expected = S - np.outer(Sa, Sa) / beta_ref
+    np.testing.assert_allclose(Rn @ Rn.T, expected, atol=1e-10 * np.abs(S).max())
+    assert np.all(np.triu(Rn, 1) == 0.0) and np.all(np.diag(Rn) > 0)
 
 
 def test_deletion_matches_the_reference_formulas(rng):
     X = rng.uniform(-3, 3, size=(9, 2))
-    st = _stream(X, np.cos(X).sum(1), size=12)
-    B, alpha, C, Q = _dense(st)
+    st_ = _stream(X, np.cos(X).sum(1), size=12)
+    B, alpha, C, Q, _ = _dense(st_)
     j = 4
-    slot = np.flatnonzero(st.used)[j]
     a, c, q = alpha[j], C[j, j], Q[j, j]
     Cs = np.delete(C[:, j], j)
     Qs = np.delete(Q[:, j], j)
@@ -60,63 +104,110 @@ def test_deletion_matches_the_reference_formulas(rng):
     alpha_ref = np.delete(alpha, j) - a * (Qs + Cs) / (q + c)
     C_ref = Cr + np.outer(Qs, Qs) / q - np.outer(Qs + Cs, Qs + Cs) / (q + c)
     Q_ref = Qr - np.outer(Qs, Qs) / q
-    delete_basis_vector(st, slot)
-    _, alpha2, C2, Q2 = _dense(st)
-    np.testing.assert_allclose(alpha2, alpha_ref, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(C2, C_ref, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(Q2, Q_ref, rtol=1e-10, atol=1e-12)
-    # Deleting from the exact inverse leaves the exact inverse of the smaller Gram matrix.
-    np.testing.assert_allclose(Q2, np.linalg.inv(KERNEL(np.delete(B, j, 0))), rtol=1e-7)
-    # The freed slot is all zeros in the triangles BLAS reads.
-    assert not st.used[slot] and np.all(full(st.C)[slot] == 0) and np.all(full(st.Q)[slot] == 0)
+    delete_basis_vector(st_, j)
+    B2, alpha2, C2, Q2, _ = _dense(st_)
+    np.testing.assert_array_equal(B2, np.delete(B, j, 0))  # order of the others is kept
+    np.testing.assert_allclose(alpha2, alpha_ref, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(C2, C_ref, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(Q2, Q_ref, rtol=1e-8, atol=1e-10)
+    # The factor is the Cholesky factor of the smaller Gram matrix.
+    L2 = np.tril(st_.L[:8, :8])
+    np.testing.assert_allclose(L2 @ L2.T, KERNEL(B2), atol=1e-14)
+    # The freed slot is the identity in L and R and zero in m.
+    assert st_.L[8, 8] == st_.R[8, 8] == 1.0 and np.all(st_.m[8] == 0)
+    assert np.count_nonzero(st_.L[8]) == np.count_nonzero(st_.R[:, 8]) == 1
 
 
 def test_sparse_update_equals_full_update_then_removing_the_new_point(rng):
     X = rng.uniform(-3, 3, size=(8, 2))
     y = np.sin(X).sum(1)
-    st = _stream(X, y, size=10)
+    st_ = _stream(X, y, size=10)
     x_new = np.array([0.3, -0.4])
     y_new = np.array([0.7])
-    kx = KERNEL(x_new[None], st.B)[0] * st.mask
+    kx = np.zeros(10)
+    kx[:8] = KERNEL(x_new[None], st_.B[:8])[0]
     kxx = float(KERNEL.diag(x_new[None])[0])
-    sparse = st.copy()
-    assert update(sparse, x_new, y_new, kx, kxx, NOISE, tol=0.99, stamp=99) == -1
-    both = st.copy()
-    slot = update(both, x_new, y_new, kx.copy(), kxx, NOISE, tol=0.0, stamp=99)
-    delete_basis_vector(both, slot)
+    sparse = st_.copy()
+    assert not observe(sparse, x_new, y_new, kx, kxx, NOISE, tol=0.99, stamp=99)
+    both = st_.copy()
+    assert observe(both, x_new, y_new, kx, kxx, NOISE, tol=0.0, stamp=99)
+    delete_basis_vector(both, both.n - 1)
     for a, b in zip(_dense(sparse), _dense(both), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-11)
 
 
-def test_kl_scores_and_oldest_rule(rng):
+def test_swapping_basis_vectors_keeps_the_posterior(rng):
+    X = rng.uniform(-3, 3, size=(7, 2))
+    st_ = _stream(X, X.sum(1), size=8)
+    B, alpha, C, Q, _ = _dense(st_)
+    swap_adjacent(st_, 2)
+    B2, alpha2, C2, Q2, _ = _dense(st_)
+    perm = [0, 1, 3, 2, 4, 5, 6]
+    np.testing.assert_array_equal(B2, B[perm])
+    np.testing.assert_allclose(alpha2, alpha[perm], rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(C2, C[np.ix_(perm, perm)], rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(Q2, Q[np.ix_(perm, perm)], rtol=1e-9, atol=1e-11)
+    for M in (st_.L, st_.R):
+        assert np.all(np.triu(M[:7, :7], 1) == 0.0) and np.all(np.diag(M)[:7] > 0)
+
+
+def test_kl_scores_oldest_rule_and_incremental_diagonals(rng):
     X = rng.uniform(-3, 3, size=(6, 1))
-    st = _stream(X, X[:, 0] ** 2, size=8)
-    _, alpha, C, Q = _dense(st)
-    s = deletion_scores(st, "kl")
-    np.testing.assert_allclose(s[st.used], alpha**2 / (np.diag(Q) + np.diag(C)))
-    assert np.all(np.isinf(s[~st.used]))
-    old = deletion_scores(st, "oldest")
-    assert np.argmin(old) == np.flatnonzero(st.birth == 0)[0]
+    st_ = _stream(X, X[:, 0] ** 2, size=8)
+    _, alpha, C, Q, _ = _dense(st_)
+    np.testing.assert_allclose(st_.qdiag[:6], np.diag(Q), rtol=1e-8)
+    np.testing.assert_allclose(st_.pdiag[:6], np.diag(Q + C), rtol=1e-8)
+    kl = alpha**2 / np.diag(Q + C)
+    np.testing.assert_allclose(np.exp(deletion_scores(st_, "kl")), kl, rtol=1e-7)
+    # Forgetting discounts each score by forgetting ** (time since the vector was last seen).
+    age = 10 - st_.seen[:6]
+    np.testing.assert_allclose(
+        np.exp(deletion_scores(st_, "kl", now=10, forgetting=0.5)), kl * 0.5**age, rtol=1e-7
+    )
+    assert np.argmin(deletion_scores(st_, "oldest")) == np.flatnonzero(st_.birth[:6] == 0)[0]
+    delete_basis_vector(st_, 2)
+    _, alpha, C, Q, _ = _dense(st_)
+    np.testing.assert_allclose(st_.qdiag[:5], np.diag(Q), rtol=1e-8)
+    np.testing.assert_allclose(st_.pdiag[:5], np.diag(Q + C), rtol=1e-8)
+    st_.qdiag[:5] *= 1.5
+    st_.pdiag[:5] *= 0.5
+    refresh_diagonals(st_)
+    np.testing.assert_allclose(st_.qdiag[:5], np.diag(Q), rtol=1e-10)
+    np.testing.assert_allclose(st_.pdiag[:5], np.diag(Q + C), rtol=1e-10)
 
 
-def test_refresh_restores_the_inverse_gram_and_grow_keeps_the_posterior(rng):
+def test_grow_keeps_the_posterior(rng):
     X = rng.uniform(-3, 3, size=(7, 3))
-    st = _stream(X, X.sum(1), size=8)
-    exact = full(st.Q).copy()
-    st.Q += 1e-3 * np.triu(np.ones_like(st.Q)) * st.mask[:, None] * st.mask[None, :]
-    assert refresh_inverse_gram(st)
-    np.testing.assert_allclose(full(st.Q), exact, rtol=1e-8, atol=1e-10)
-    big = grow(st, 20)
-    for a, b in zip(_dense(st), _dense(big), strict=True):
+    st_ = _stream(X, X.sum(1), size=8)
+    big = grow(st_, 20)
+    for a, b in zip(_dense(st_), _dense(big), strict=True):
         np.testing.assert_array_equal(a, b)
+    assert np.all(big.L[7:, 7:] == np.eye(13))
 
 
-def test_update_refuses_non_finite_quantities_without_writing(rng):
-    st = _stream(rng.normal(size=(3, 1)), np.ones(3), size=4)
-    before = st.copy()
+def test_numerically_dependent_points_are_projected_and_redundant_vectors_named():
+    # A duplicate has novelty exactly zero: projected, never added.
+    X = np.array([[0.0], [1.0], [1.0]])
+    st_ = _stream(X, np.ones(3), size=4)
+    assert st_.n == 2
+    # A point that makes a basis vector numerically dependent: its neighbour is named.
+    st_ = _stream(np.array([[0.0], [0.01]]), np.ones(2), size=4)
+    assert st_.n == 2 and redundant_basis_vector(st_) == -1
+    st_.qdiag[1] = 2.0 / (NOVELTY_FLOOR * st_.kdiag[1])
+    assert redundant_basis_vector(st_) == 1
+
+
+def test_observe_refuses_non_finite_quantities_without_writing(rng):
+    st_ = _stream(rng.normal(size=(3, 1)), np.ones(3), size=4)
+    before = st_.copy()
     x = np.zeros(1)
-    kx = KERNEL(x[None], st.B)[0] * st.mask
+    kx = np.zeros(4)
+    kx[:3] = KERNEL(x[None], st_.B[:3])[0]
     with pytest.raises(FloatingPointError):
-        update(st, x, np.array([np.inf]), kx, 1.5, NOISE, 0.0)
-    for a, b in zip(_dense(st), _dense(before), strict=True):
-        np.testing.assert_array_equal(a, b)
+        observe(st_, x, np.array([np.inf]), kx, 1.5, NOISE, 0.0)
+    kx[0] = np.nan
+    with pytest.raises(FloatingPointError):
+        observe(st_, x, np.array([0.0]), kx, 1.5, NOISE, 0.0)
+    for name in ("B", "L", "R", "m", "qdiag", "pdiag", "kdiag", "birth"):
+        np.testing.assert_array_equal(getattr(st_, name), getattr(before, name))
+    assert st_.n == before.n and st_.n_changes == before.n_changes

@@ -11,9 +11,11 @@ from ._loaders import (
     make_sinc,
     make_wam_kinematics,
 )
+from ._streams import STREAM_KINDS, make_stream
 
 __all__ = [
     "SSL_BOOK_SETS",
+    "STREAM_KINDS",
     "load_auto_mpg",
     "load_boston",
     "load_concrete",
@@ -21,5 +23,6 @@ __all__ = [
     "load_rdataset",
     "load_sslbook",
     "make_sinc",
+    "make_stream",
     "make_wam_kinematics",
 ]

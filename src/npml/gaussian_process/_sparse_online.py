@@ -7,6 +7,7 @@ from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, Kernel, WhiteKernel
@@ -15,25 +16,31 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..kernels import (
+    KernelExpansion,
+    compiled_spec,
+    describe_kernel,
+    make_kernel_diag,
+    make_kernel_vector,
+)
 from . import _fast_stream
-from ._kernels import make_kernel_diag, make_kernel_vector
 from ._updates import (
-    GAMMA_FLOOR,
+    NOVELTY_FLOOR,
     SOGPState,
-    delete_basis_vector,
-    deletion_scores,
-    full,
     grow,
     new_state,
-    refresh_inverse_gram,
-    update,
+    observe,
+    refresh_diagonals,
 )
 
-__all__ = ["SparseOnlineGPRegressor"]
+__all__ = ["MIN_NOISE_RATIO", "SparseOnlineGPRegressor"]
 
 _MIN_BUFFER = 16
-#: Use the compiled (numba) loop where it covers the kernel; tests switch it off to compare.
-_USE_COMPILED = True
+
+#: Lower bound of the learned noise variance relative to the variance of the targets
+#: (``optimizer`` set): a signal-to-noise ratio of at most 1e6, where projecting a point
+#: at the novelty floor still costs less than 1e-4 of the exact GP's precision.
+MIN_NOISE_RATIO = 1e-6
 
 
 def _default_kernel() -> Kernel:
@@ -48,19 +55,30 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     stream.  A new input whose novelty ``gamma = k(x, x) - k_B(x)^T K_B^{-1} k_B(x)`` (the
     approximate-linear-dependence test) is below ``tol * k(x, x)`` is projected onto the
     current basis; otherwise it becomes a basis vector, and when the basis exceeds
-    ``capacity`` the vector with the lowest KL score ``alpha_i^2 / (Q_ii + C_ii)`` is removed
-    with the KL-optimal correction.  Several targets share one basis (and one ``C``).
+    ``capacity`` one is removed with the KL-optimal correction.  Several targets share one
+    basis.
+
+    The posterior is stored in whitened coordinates: the Cholesky factor of the basis Gram
+    matrix and a triangular square root of the posterior covariance, updated by
+    orthogonal and square-root steps (derivation in :mod:`npml.gaussian_process._updates`).
+    The covariance is positive definite by construction, every predictive standard
+    deviation is positive, and a point whose novelty is at round-off level (a duplicate, a
+    point of a dense grid) is always projected rather than added, so long, densely
+    sampled, time-correlated streams (a robot's trajectory) stay healthy.
 
     With ``capacity >= n_samples`` and ``tol=0`` the model is the exact GP posterior of
-    :class:`~sklearn.gaussian_process.GaussianProcessRegressor` with ``optimizer=None``.
+    :class:`~sklearn.gaussian_process.GaussianProcessRegressor` with ``optimizer=None``, up
+    to the projection of numerically dependent points (an error of order
+    ``NOVELTY_FLOOR * k(x, x) / alpha``).
 
     Parameters
     ----------
     kernel : sklearn.gaussian_process.kernels.Kernel, default=None
         Prior covariance of the latent function.  ``None`` means
-        ``ConstantKernel(1.0, "fixed") * RBF(1.0, "fixed")``.  Kernels with input
-        derivatives (see :func:`npml.gaussian_process.predict_gradient`) also get a fast
-        evaluation path; any other scikit-learn kernel works, more slowly.
+        ``ConstantKernel(1.0, "fixed") * RBF(1.0, "fixed")``.  Radial kernels (RBF,
+        Matern with nu in {0.5, 1.5, 2.5, inf}, RationalQuadratic), optionally times a
+        constant, run in the compiled loop; any other scikit-learn kernel works, more
+        slowly.
     alpha : float, default=1e-2
         Variance of the Gaussian observation noise, as in scikit-learn's
         ``GaussianProcessRegressor`` (there it is often a tiny jitter; here it is a real noise
@@ -68,31 +86,47 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     capacity : int, default=100
         Maximum number of basis vectors.
     tol : float, default=1e-4
-        Novelty tolerance relative to ``k(x, x)``; 0 keeps every new point (up to a floor of
-        1e-12 that rejects exact duplicates).  Published implementations use 1e-6 to 1e-4;
-        too small a value lets nearly dependent basis vectors in, whose large ``Q`` entries
-        make their KL scores large, so they crowd out informative ones at low capacity.  With
-        very small noise on noise-free smooth data it can also break the model: measured on a
-        4-D robot-kinematics stream with ``alpha=1e-5``, capacity 50, the basis Gram matrix
-        reached a condition number of 2e9 and the posterior covariance lost definiteness
-        (the update then refuses the batch); ``tol=1e-3`` kept it at 1e8 and the stream
-        went through.
+        Novelty tolerance relative to ``k(x, x)``; 0 keeps every new point that is not
+        numerically dependent on the basis (relative novelty above ``NOVELTY_FLOOR``,
+        machine epsilon to the power 2/3).  Published implementations use 1e-6 to 1e-4.
     deletion : {"kl", "oldest"}, default="kl"
-        Which basis vector leaves when the basis is over capacity: the lowest KL score of
-        Csató & Opper (default) or the oldest one (a sliding window, for drifting targets).
+        Which basis vector leaves when the basis is over capacity: the lowest KL score
+        ``alpha_i^2 / (Q_ii + C_ii)`` of Csató & Opper, discounted by ``forgetting`` (default),
+        or the oldest one (a sliding window of basis vectors).  The point just added is
+        removed with Csató–Opper's correction (which makes it their sparse update); any
+        other vector with the moment-matching one, which keeps the exact marginal posterior
+        of the remaining basis values (Csató–Opper's correction distorts the posterior when
+        the removed vector is informative, as a sliding window's oldest vector is).
+    forgetting : float in (0, 1], default=0.998
+        Discount of a basis vector's KL score per observation since it was last the nearest
+        basis vector to an input (``deletion="kl"`` only).  Without it (1.0) the KL rule
+        freezes under drift: a fresh vector's score holds one observation and loses against
+        vectors backed by thousands, so no basis vector survives in a new region.  The
+        discount is the KL score after back-to-prior forgetting of the information the
+        vector has not refreshed; it leaves the posterior itself untouched.  0.998 (a
+        half-life of about 350 observations) was chosen from measurements on drifting,
+        periodic and robot-arm streams; for trajectories that revisit a region only after
+        many more observations than that, use a value closer to 1.
     optimizer : {"fmin_l_bfgs_b"} or None, default=None
         ``None`` keeps the kernel hyperparameters and ``alpha`` fixed.  Otherwise, before
         streaming, they are learned by maximising the exact marginal likelihood of a
         ``GaussianProcessRegressor(kernel + WhiteKernel(alpha))`` on at most
         ``n_optimizer_samples`` rows of the first batch (a random subsample drawn with
         ``random_state`` when the batch is larger).  The learned ``WhiteKernel`` level becomes
-        ``noise_variance_``.
+        ``noise_variance_``; it is bounded below by ``MIN_NOISE_RATIO`` times the variance of
+        the targets, a noise level the update absorbs.
     n_optimizer_samples : int, default=500
         Bound on the subsample used to learn hyperparameters.
     n_restarts_optimizer : int, default=0
         Restarts of the marginal-likelihood optimiser (from random log-uniform points).
     random_state : int, RandomState instance or None, default=None
         Seeds the subsample and the optimiser restarts; unused when ``optimizer=None``.
+    loop : {"auto", "compiled", "numpy"}, default="auto"
+        How the stream runs.  ``"compiled"`` needs numba (the ``fast`` extra): a radial
+        kernel streams a whole batch in one compiled call; any other kernel gets compiled
+        steps in a Python loop over rows (its kernel rows computed with numpy).
+        ``"numpy"`` is the pure numpy/BLAS loop.  ``"auto"`` is ``"compiled"`` where numba
+        is installed, else ``"numpy"``.  All give the same model up to round-off.
 
     Attributes
     ----------
@@ -108,6 +142,13 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         Covariance correction: ``cov(x, x') = k(x, x') + k_B(x) @ C_ @ k_B(x')``.
     Q_ : ndarray of shape (n_basis, n_basis)
         Inverse Gram matrix of the basis vectors.
+    gram_cholesky_ : ndarray of shape (n_basis, n_basis)
+        Lower Cholesky factor ``L`` of the basis Gram matrix.
+    whitened_mean_ : ndarray of shape (n_basis,) or (n_basis, n_targets)
+        Posterior mean of ``u = L^{-1} f_B``.
+    whitened_cov_sqrt_ : ndarray of shape (n_basis, n_basis)
+        Lower-triangular ``R`` with positive diagonal: ``R @ R.T`` is the posterior
+        covariance of ``u`` (prior: the identity).
     n_basis_ : int
         Number of basis vectors.
     n_samples_seen_ : int
@@ -123,6 +164,9 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     ----------
     L. Csató and M. Opper. Sparse on-line Gaussian processes. Neural Computation,
     14(3):641–668, 2002.
+
+    N. A. Carlson. Fast triangular formulation of the square root filter. AIAA Journal,
+    11(9):1259–1265, 1973.
 
     Examples
     --------
@@ -148,6 +192,8 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         "n_optimizer_samples": [Interval(Integral, 2, None, closed="left")],
         "n_restarts_optimizer": [Interval(Integral, 0, None, closed="left")],
         "random_state": ["random_state"],
+        "forgetting": [Interval(Real, 0, 1, closed="right")],
+        "loop": [StrOptions({"auto", "compiled", "numpy"})],
     }
 
     def __init__(
@@ -162,6 +208,8 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         n_optimizer_samples=500,
         n_restarts_optimizer=0,
         random_state=None,
+        forgetting=0.998,
+        loop="auto",
     ):
         self.kernel = kernel
         self.alpha = alpha
@@ -172,12 +220,19 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         self.n_optimizer_samples = n_optimizer_samples
         self.n_restarts_optimizer = n_restarts_optimizer
         self.random_state = random_state
+        self.forgetting = forgetting
+        self.loop = loop
 
-    # ------------------------------------------------------------------ tags & pickling
+    # ------------------------------------------------------------------ pickling
     def __getstate__(self):
         state = super().__getstate__()
-        state.pop("_fast", None)  # compiled closures are rebuilt on demand
+        state.pop("_fast", None)  # closures are rebuilt on demand
         return state
+
+    def __setstate__(self, state):
+        if _is_legacy(state.get("_state")):
+            state["_state"] = _from_legacy_state(state["_state"])
+        super().__setstate__(state)
 
     # ------------------------------------------------------------------ fitting
     def fit(self, X, y):
@@ -196,7 +251,11 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=True)
         self._forget()
         self._initialise(X, y)
-        self._stream_atomic(X, y)
+        try:
+            self._stream_atomic(X, y)
+        except ValueError:
+            self._forget()
+            raise
         return self
 
     def partial_fit(self, X, y):
@@ -269,8 +328,10 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         rows = np.arange(n)
         if n > self.n_optimizer_samples:
             rows = np.sort(rng.choice(n, size=self.n_optimizer_samples, replace=False))
+        var = float(np.mean(np.var(y[rows].reshape(len(rows), -1), axis=0)))
+        floor = MIN_NOISE_RATIO * (var if var > 0 else 1.0)
         gpr = GaussianProcessRegressor(
-            kernel + WhiteKernel(noise, noise_level_bounds=(1e-8, 1e5)),
+            kernel + WhiteKernel(max(noise, floor), noise_level_bounds=(floor, max(1e5, floor))),
             alpha=1e-10,
             optimizer=self.optimizer,
             n_restarts_optimizer=self.n_restarts_optimizer,
@@ -280,45 +341,61 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
             warnings.simplefilter("ignore")  # convergence chatter from L-BFGS-B bounds
             gpr.fit(X[rows], y[rows])
         learned = gpr.kernel_
-        return learned.k1, float(learned.k2.noise_level)
+        return learned.k1, max(float(learned.k2.noise_level), floor)
 
     def _fast_functions(self):
         fast = self.__dict__.get("_fast")
         if fast is None:
             d = self._state.B.shape[1]
-            fast = (make_kernel_vector(self.kernel_), make_kernel_diag(self.kernel_, d))
+            desc = describe_kernel(self.kernel_)
+            fast = (make_kernel_vector(desc), make_kernel_diag(desc, d), desc)
             self._fast = fast
         return fast
 
+    def _engine(self, n_features: int):
+        """``("stream", spec)``, ``("rows", None)`` (compiled steps) or ``("numpy", None)``."""
+        if self.loop == "numpy":
+            return "numpy", None
+        if not _fast_stream.HAVE_NUMBA:
+            if self.loop == "compiled":
+                raise ValueError(
+                    "loop='compiled' needs numba (the 'fast' extra: pip install npml[fast]); "
+                    "use loop='auto' or loop='numpy'."
+                )
+            return "numpy", None
+        spec = compiled_spec(self._fast_functions()[2], n_features)
+        return ("stream", spec) if spec is not None else ("rows", None)
+
     def _stream_atomic(self, X: np.ndarray, y: np.ndarray) -> None:
-        # A single row cannot fail half-way (update() checks before writing); a batch can,
-        # so it runs on a copy that replaces the state only on success.
+        # Every row is checked before it writes anything, so a single row can run in place;
+        # a batch runs on a copy that replaces the state only when all its rows succeeded.
         state = self._state if X.shape[0] == 1 else self._state.copy()
         try:
             state = self._stream(state, X, y)
+            _check_state(state)
         except FloatingPointError as exc:
             raise ValueError(
                 f"numerical breakdown while absorbing the batch ({exc}); the model is "
-                "unchanged. Check the kernel hyperparameters and the noise variance alpha, or "
-                "raise tol: nearly dependent basis vectors make the Gram matrix ill-conditioned."
+                "unchanged. Check the inputs, the kernel hyperparameters and the noise "
+                "variance alpha."
             ) from exc
         self._state = state
         self.n_samples_seen_ += X.shape[0]
 
     def _stream(self, st: SOGPState, X: np.ndarray, y: np.ndarray) -> SOGPState:
-        Y = y.reshape(X.shape[0], -1).astype(float, copy=False)
+        Y = np.asfortranarray(y.reshape(X.shape[0], -1), dtype=float)
         refresh_every = max(4 * self.capacity, 64)
-        spec = None
-        if _fast_stream.HAVE_NUMBA and _USE_COMPILED:
-            spec = _fast_stream.kernel_spec(self.kernel_, X.shape[1])
-        if spec is not None:
+        engine, spec = self._engine(X.shape[1])
+        if engine == "stream":
             return self._stream_compiled(st, X, Y, spec, refresh_every)
-        return self._stream_numpy(st, X, Y, refresh_every)
+        return self._stream_rows(st, X, Y, refresh_every, compiled=engine == "rows")
 
     def _stream_compiled(self, st, X, Y, spec, refresh_every) -> SOGPState:
         X = np.ascontiguousarray(X, dtype=float)
         Y = np.ascontiguousarray(Y, dtype=float)
         max_size = self.capacity + 1
+        thr = max(float(self.tol), NOVELTY_FLOOR)
+        log_forgetting = float(np.log(self.forgetting))
         row = 0
         while row < X.shape[0]:
             status, row = _fast_stream.run_stream(
@@ -328,50 +405,73 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
                 row,
                 spec,
                 float(self.noise_variance_),
-                float(self.tol),
-                GAMMA_FLOOR,
+                thr,
+                NOVELTY_FLOOR,
                 self.capacity,
                 self.deletion == "oldest",
+                log_forgetting,
                 refresh_every,
                 self.n_samples_seen_,
             )
             if status == _fast_stream.STATUS_GROW:
                 st = grow(st, min(max_size, 2 * st.size))
             elif status == _fast_stream.STATUS_REFRESH:
-                refresh_inverse_gram(st)
+                refresh_diagonals(st)
             elif status == _fast_stream.STATUS_ERROR:
                 raise FloatingPointError(f"non-finite quantities at row {row} of the batch")
         return st
 
-    def _stream_numpy(self, st, X, Y, refresh_every) -> SOGPState:
-        kvec, kdiag = self._fast_functions()
+    def _stream_rows(self, st, X, Y, refresh_every, compiled: bool) -> SOGPState:
+        """A Python loop over rows: numpy kernel rows, compiled or numpy steps."""
+        kvec, kdiag, _ = self._fast_functions()
         noise, tol, capacity = self.noise_variance_, float(self.tol), self.capacity
         rule = self.deletion
+        forgetting = float(self.forgetting)
         stamp = self.n_samples_seen_
         max_size = capacity + 1
+        stepper = None
+        if compiled:
+            Y = np.ascontiguousarray(Y)
+            thr = max(tol, NOVELTY_FLOOR)
+            stepper = _fast_stream.RowStepper(
+                st, noise, thr, NOVELTY_FLOOR, capacity, rule == "oldest", float(np.log(forgetting))
+            )
+        kx = np.zeros(st.size)
         for i in range(X.shape[0]):
             x = X[i]
-            if st.n_basis == st.size and st.size < max_size:
+            if st.n == st.size and st.size < max_size:
                 st = grow(st, min(max_size, 2 * st.size))
-            kx = kvec(x, st.B)
-            kx *= st.mask
+            if kx.shape[0] != st.size:
+                kx = np.zeros(st.size)
+            n = st.n
+            kx[:n] = kvec(x, st.B[:n])
+            kx[n:] = 0.0  # after a deletion the tail holds stale values
             before = st.n_changes
-            slot = update(st, x, Y[i], kx, kdiag(x), noise, tol, stamp + i)
-            if slot >= 0 and st.n_basis > capacity:
-                delete_basis_vector(st, int(np.argmin(deletion_scores(st, rule))))
+            if stepper is None:
+                observe(
+                    st, x, Y[i], kx, kdiag(x), noise, tol, stamp + i, capacity, rule, forgetting
+                )
+            elif not stepper.step(st, x, Y[i], kx, kdiag(x), stamp + i):
+                raise FloatingPointError(f"non-finite quantities at row {i} of the batch")
             if st.n_changes // refresh_every != before // refresh_every:
-                refresh_inverse_gram(st)
+                refresh_diagonals(st)
         return st
 
     # ------------------------------------------------------------------ prediction
-    def _kernel_expansion(self):
-        """(kernel, centres, weights (k, n_targets), scale (n_targets,), offset, squeeze)."""
+    def kernel_expansion(self) -> KernelExpansion:
+        """The posterior mean as a kernel expansion over the basis vectors.
+
+        Returns
+        -------
+        KernelExpansion
+            ``mean(x) = k(x, basis_vectors_) @ alpha_`` (unit scale, zero offset).
+        """
         check_is_fitted(self)
-        used = self._state.used
-        return (
+        a = self._alpha()
+        return KernelExpansion(
             self.kernel_,
-            self._state.B[used],
-            self._state.alpha[used],
+            self.basis_vectors_,
+            a,
             np.ones(self._n_targets),
             np.zeros(self._n_targets),
             self._y_1d,
@@ -401,54 +501,138 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         st = self._state
-        used = st.used
-        B = st.B[used]
-        Ks = self.kernel_(X, B) if B.shape[0] else np.zeros((X.shape[0], 0))
-        mean = Ks @ st.alpha[used]
+        n = st.n
+        if n:
+            A = solve_triangular(
+                st.L[:n, :n], self.kernel_(st.B[:n], X), lower=True, check_finite=False
+            )
+        else:
+            A = np.zeros((0, X.shape[0]))
+        mean = A.T @ st.m[:n]
         if self._y_1d:
             mean = mean[:, 0]
         if not (return_std or return_cov):
             return mean
-        Cb = full(st.C)[np.ix_(used, used)]
-        KC = Ks @ Cb
+        V = st.R[:n, :n].T @ A  # posterior part: |R^T a|^2
         if return_cov:
-            cov = self.kernel_(X) + KC @ Ks.T
+            cov = self.kernel_(X) - A.T @ A + V.T @ V
             if not self._y_1d:
                 cov = np.repeat(cov[:, :, None], self._n_targets, axis=2)
             return mean, cov
-        var = self.kernel_.diag(X) + np.einsum("ij,ij->i", KC, Ks)
-        std = np.sqrt(np.maximum(var, 0.0))
+        # var = gamma(x) + |R^T a|^2; the novelty gamma is non-negative (clamped against
+        # round-off), the second term is a sum of squares.
+        gamma = np.maximum(self.kernel_.diag(X) - np.einsum("ij,ij->j", A, A), 0.0)
+        std = np.sqrt(gamma + np.einsum("ij,ij->j", V, V))
         if not self._y_1d:
             std = np.repeat(std[:, None], self._n_targets, axis=1)
         return mean, std
 
     # ------------------------------------------------------------------ fitted views
-    def _view(self, name: str):
+    def _view(self, name: str) -> SOGPState:
         if "_state" not in self.__dict__:
             raise AttributeError(f"{name} is available after fit or partial_fit")
         return self._state
 
+    def _alpha(self) -> np.ndarray:
+        st = self._state
+        n = st.n
+        return solve_triangular(st.L[:n, :n].T, st.m[:n], lower=False, check_finite=False)
+
+    def _inverse_factor(self) -> np.ndarray:
+        n = self._state.n
+        return solve_triangular(self._state.L[:n, :n], np.eye(n), lower=True, check_finite=False)
+
     @property
     def basis_vectors_(self) -> np.ndarray:
         st = self._view("basis_vectors_")
-        return st.B[st.used].copy()
+        return st.B[: st.n].copy()
 
     @property
     def alpha_(self) -> np.ndarray:
-        st = self._view("alpha_")
-        a = st.alpha[st.used].copy()
+        self._view("alpha_")
+        a = self._alpha()
         return a[:, 0] if self._y_1d else a
 
     @property
     def C_(self) -> np.ndarray:
         st = self._view("C_")
-        return full(st.C)[np.ix_(st.used, st.used)]
+        W = self._inverse_factor()  # L^{-1}
+        V = st.R[: st.n, : st.n].T @ W
+        C = V.T @ V - W.T @ W
+        return 0.5 * (C + C.T)
 
     @property
     def Q_(self) -> np.ndarray:
-        st = self._view("Q_")
-        return full(st.Q)[np.ix_(st.used, st.used)]
+        self._view("Q_")
+        W = self._inverse_factor()
+        Q = W.T @ W
+        return 0.5 * (Q + Q.T)
+
+    @property
+    def gram_cholesky_(self) -> np.ndarray:
+        st = self._view("gram_cholesky_")
+        return np.tril(st.L[: st.n, : st.n])
+
+    @property
+    def whitened_mean_(self) -> np.ndarray:
+        st = self._view("whitened_mean_")
+        m = st.m[: st.n].copy()
+        return m[:, 0] if self._y_1d else m
+
+    @property
+    def whitened_cov_sqrt_(self) -> np.ndarray:
+        st = self._view("whitened_cov_sqrt_")
+        return np.tril(st.R[: st.n, : st.n])
 
     @property
     def n_basis_(self) -> int:
-        return self._view("n_basis_").n_basis
+        return self._view("n_basis_").n
+
+
+def _check_state(st: SOGPState) -> None:
+    """Last line of defence before a batch is committed (O(n) checks)."""
+    n = st.n
+    if n == 0:
+        return
+    ok = (
+        np.isfinite(st.m[:n]).all()
+        and np.all(np.diag(st.R)[:n] > 0)
+        and np.all(np.diag(st.L)[:n] > 0)
+        and np.isfinite(st.L[n - 1, :n]).all()
+    )
+    if not ok:
+        raise FloatingPointError("the updated state is not finite")
+
+
+def _is_legacy(old) -> bool:
+    return old is not None and not hasattr(old, "R")
+
+
+def _from_legacy_state(old) -> SOGPState:
+    """Convert a pickled state of the former (alpha, C, Q) parametrisation.
+
+    ``L = chol(K_B)``, ``m = L^T alpha`` and ``R = chol(I + L^T C L)``; the slots in use are
+    compacted into Cholesky order.
+    """
+    used = np.asarray(old.used, dtype=bool)
+    idx = np.flatnonzero(used)
+    idx = idx[np.argsort(old.birth[idx], kind="stable")]
+    n = idx.size
+    B = old.B[idx]
+    Kb = old.K[np.ix_(idx, idx)]
+    Cf = np.triu(old.C) + np.triu(old.C, 1).T
+    Cb = Cf[np.ix_(idx, idx)]
+    st = new_state(max(n + 1, 2), B.shape[1], old.alpha.shape[1])
+    if n:
+        L = np.linalg.cholesky(Kb)
+        S = np.eye(n) + L.T @ Cb @ L
+        st.L[:n, :n] = L
+        st.R[:n, :n] = np.linalg.cholesky(0.5 * (S + S.T))
+        st.m[:n] = L.T @ old.alpha[idx]
+        st.B[:n] = B
+        st.kdiag[:n] = np.diag(Kb)
+        st.birth[:n] = st.seen[:n] = old.birth[idx]
+        st.n = n
+        refresh_diagonals(st)
+    st.n_changes = int(getattr(old, "n_changes", 0))
+    return st

@@ -10,7 +10,7 @@ import numpy as np
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils._param_validation import Interval
 
-from ..gaussian_process._kernels import median_pairwise_distance
+from ..kernels import median_pairwise_distance
 from ._base import BaseBinaryEncoder
 
 __all__ = ["KernelLSH", "RandomHyperplaneLSH"]

@@ -192,7 +192,7 @@ def check_hessian_support(model) -> None:
         check_hessian_support(model.regressor)
     elif isinstance(model, MLPRegressor):
         _check_mlp(model)
-    elif not (isinstance(model, GaussianProcessRegressor) or hasattr(model, "_kernel_expansion")):
+    elif not (isinstance(model, GaussianProcessRegressor) or hasattr(model, "kernel_expansion")):
         raise ValueError(
             f"cannot compute an exact input Hessian of {type(model).__name__}; supported: "
             "GaussianProcessRegressor, npml GP models, MLPRegressor (smooth activation), "

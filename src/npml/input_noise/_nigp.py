@@ -26,7 +26,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..gaussian_process import check_supported_kernel, kernel_derivatives
+from ..kernels import KernelExpansion, check_supported_kernel, kernel_derivatives
 
 __all__ = ["NIGPRegressor"]
 
@@ -239,9 +239,10 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         self.log_marginal_likelihood_value_ = -float(res.fun)
         return self
 
-    def _kernel_expansion(self):
+    def kernel_expansion(self) -> KernelExpansion:
+        """The posterior mean as a kernel expansion (:class:`npml.kernels.KernelExpansion`)."""
         check_is_fitted(self)
-        return (
+        return KernelExpansion(
             self.kernel_,
             self.X_train_,
             self.alpha_[:, None],

@@ -254,7 +254,7 @@ default=0.0
         self.input_noise_cov_ = S
         final = _final_estimator(first)
         self._probabilistic = isinstance(final, GaussianProcessRegressor) or hasattr(
-            final, "_kernel_expansion"
+            final, "kernel_expansion"
         )
         return self
 

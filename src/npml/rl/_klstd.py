@@ -37,7 +37,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils.validation import check_array
 
-from ..gaussian_process._kernels import make_kernel_diag, make_kernel_vector
+from ..kernels import make_kernel_diag, make_kernel_vector
 
 __all__ = ["KernelLSTD", "batch_lstd"]
 

@@ -13,7 +13,7 @@ from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..gaussian_process._kernels import median_pairwise_distance
+from ..kernels import median_pairwise_distance
 from ._graphs import knn_graph
 from ._validation import check_partial_labels
 
