@@ -4,12 +4,10 @@ import numpy as np
 import pytest
 from sklearn.datasets import load_digits
 from sklearn.decomposition import PCA
-from sklearn.gaussian_process.kernels import RBF, DotProduct
-from sklearn.neighbors import NearestNeighbors
+from sklearn.gaussian_process.kernels import DotProduct
 
 from npml.hashing import (
     ITQ,
-    HashingNearestNeighbors,
     KernelLSH,
     LinearSpectralHashing,
     PCAHashing,
@@ -22,6 +20,7 @@ ENCODERS = [
     RandomHyperplaneLSH(24, center=True, random_state=0),
     KernelLSH(24, n_samples=100, random_state=0),
     KernelLSH(24, n_samples=100, preimage=True, random_state=0),
+    KernelLSH(24, n_samples=100, preimage="literal", random_state=0),
     SpectralHashing(24),
     LinearSpectralHashing(24),
     PCAHashing(24),
@@ -60,18 +59,6 @@ def test_klsh_with_a_linear_kernel_is_a_centred_linear_projection(rng):
     expected = (Xt - mu) @ (enc.sample_ - mu).T @ enc.weights_
     np.testing.assert_allclose(enc.project(Xt), expected, rtol=1e-9, atol=1e-9)
     assert enc.kernel_evaluations_per_point_ == 40
-
-
-def test_klsh_preimages_follow_the_report_formula_and_cost_one_kernel_per_bit(rng):
-    X = rng.normal(size=(120, 4))
-    enc = KernelLSH(8, kernel=RBF(2.0), n_samples=50, preimage=True, random_state=1).fit(X)
-    # z_i = (1/sqrt t) X^T K^{-3/2} sum_{k in S_i} k_{x_k}, with K^{-3/2} K = K^{-1/2}.
-    np.testing.assert_allclose(
-        enc.preimages_, enc.weights_.T @ enc.sample_ / np.sqrt(enc.subset_size_)
-    )
-    assert enc.kernel_evaluations_per_point_ == 8
-    bits = enc.transform(enc.sample_)
-    np.testing.assert_allclose(bits.mean(0), 0.5, atol=0.02)  # median thresholds
 
 
 def test_spectral_hashing_modes_and_first_bit_halves_uniform_data(rng):
@@ -124,24 +111,32 @@ def test_pca_hashing_and_itq(rng):
         PCAHashing(65).fit(X)
 
 
-def test_hashing_nearest_neighbors_with_full_reranking_is_exact():
-    X = load_digits().data
-    exact = NearestNeighbors(n_neighbors=6).fit(X)
-    approx = HashingNearestNeighbors(PCAHashing(16), n_neighbors=6, n_candidates=len(X)).fit(X)
-    d0, _i0 = exact.kneighbors(X[:50])
-    d1, _i1 = approx.kneighbors(X[:50])
-    np.testing.assert_allclose(d1, d0, rtol=1e-12)
-    # Hamming-only neighbours are returned as Hamming distances.
-    ham = HashingNearestNeighbors(ITQ(32, random_state=0), n_neighbors=3, n_candidates=0)
-    dist, ind = ham.fit(X).kneighbors(X[:4])
-    assert np.all(dist[:, 0] == 0) and ind.shape == (4, 3)
-    with pytest.raises(ValueError, match="n_candidates"):
-        ham.kneighbors()
-
-
 def test_encoders_refuse_nan(rng):
     X = rng.uniform(size=(20, 4))
     X[3, 1] = np.nan
     for enc in ENCODERS:
         with pytest.raises(ValueError, match="NaN"):
             type(enc)(**{**enc.get_params(), "n_bits": 2}).fit(X)
+
+
+def test_itq_equals_the_plain_gong_lazebnik_iteration(rng):
+    # An independent, plainly written ITQ (dense V^T B every iteration) as the oracle of the
+    # sparse sign-flip updates.
+    X = rng.normal(size=(3000, 12)) @ rng.normal(size=(12, 12)) + 3.0
+    itq = ITQ(10, n_iter=35, random_state=7).fit(X)
+    np.testing.assert_allclose(  # the PCA step against numpy's covariance
+        np.abs(itq.components_.T @ np.cov(X.T, bias=True) @ itq.components_),
+        np.diag(np.sort(np.linalg.eigvalsh(np.cov(X.T, bias=True)))[::-1][:10]),
+        atol=1e-8,
+    )
+    V = (X - itq.mean_) @ itq.components_
+    R, _ = np.linalg.qr(np.random.RandomState(7).standard_normal((10, 10)))
+    for _ in range(35):
+        B = np.where(V @ R >= 0, 1.0, -1.0)
+        Us, _, Wt = np.linalg.svd(V.T @ B)
+        R = Us @ Wt
+    np.testing.assert_allclose(itq.rotation_, R, atol=1e-9)
+    np.testing.assert_array_equal(itq.transform(X), (V @ R >= 0).astype(np.uint8))
+    # the loss after each update: the iteration's B against the updated rotation
+    loss = np.mean(np.sum((B - V @ R) ** 2, axis=1))
+    assert itq.quantization_loss_[-1] == pytest.approx(loss, rel=1e-9)

@@ -260,8 +260,8 @@ SECTION_MODULES: dict[str, tuple[str, ...]] = {
     "gp": ("npml.experiments.gp",),
     "rl": ("npml.experiments.rl",),
     "robotics": ("npml.experiments.robotics",),
-    "input-noise": ("npml.experiments.input_noise",),
-    "hashing": ("npml.experiments.hashing",),
+    "input-noise": ("npml.experiments.input_noise", "npml.experiments.input_noise_table"),
+    "hashing": ("npml.experiments.hashing", "npml.experiments.hashing_search"),
     "semi-supervised": ("npml.experiments.semi_supervised",),
 }
 
