@@ -227,6 +227,22 @@ def test_a_batch_that_goes_non_finite_is_refused_even_at_its_last_row(rng, loop)
     gp.partial_fit(X[:20], np.sin(X[:20, 0]))  # and it keeps learning
 
 
+@pytest.mark.parametrize("loop", LOOPS)
+@pytest.mark.parametrize("n_rows", [1, 5])
+def test_a_step_that_writes_non_finite_values_is_refused_after_the_write(rng, loop, n_rows):
+    # A finite but extreme state (one whitened-covariance entry of 1e200) passes every check
+    # on what a step reads, and the Carlson update then writes NaN (inf / inf): only the
+    # check after the write catches it.  The batch is refused and nothing changes.
+    X = rng.uniform(-3, 3, size=(200, 1))
+    gp = SparseOnlineGPRegressor(K.RBF(1.0), capacity=10, loop=loop).fit(X, np.sin(X[:, 0]))
+    gp._state.R[0, 0] = 1e200
+    before = pickle.dumps(gp)
+    Xb = np.repeat(gp.basis_vectors_[:1], n_rows, axis=0)
+    with pytest.raises(ValueError, match="unchanged"):
+        gp.partial_fit(Xb, np.zeros(n_rows))
+    assert pickle.dumps(gp) == before
+
+
 # ----------------------------------------------------------------------------- hyperparameters
 def test_learned_noise_stays_above_a_floor_the_update_absorbs():
     # scikit-learn's anisotropic-kernel test data: noise-free targets drive the learned

@@ -6,7 +6,8 @@ microseconds each, so at k = 200 the overhead, not the O(k^2) work, dominates.  
 batch runs in one compiled call: kernel row, triangular solves, the Carlson square-root
 update, the deletion scores, the swaps and the removal.  It returns to Python only when the
 buffers must grow, when the score diagonals are due for their periodic recomputation, or
-when a row would write a non-finite value (nothing of that row is written).
+when a row reads or writes a non-finite value (the estimator then discards the copy of the
+state that the batch ran on).
 
 Layout (why the loops look the way they do): the Fortran-ordered ``L``, ``R`` and ``m`` of
 the state are passed transposed, as C-ordered views, so that a column of ``L`` or ``R`` is a
@@ -50,7 +51,7 @@ if HAVE_NUMBA:
     from ..kernels._compiled import radial_profile as _profile
 
     # Re-association and contraction let LLVM vectorise the reductions; NaN/inf semantics are
-    # kept (every row is checked before it writes), so no "fast" flags beyond these.
+    # kept (every row is checked before and after it writes), so no "fast" flags beyond these.
     _FM = {"reassoc", "contract", "nsz", "arcp"}
 
     @njit(cache=True, fastmath=_FM)
@@ -362,7 +363,9 @@ if HAVE_NUMBA:
     ):
         """Absorb one observation, given its kernel row (see _updates.observe).
 
-        Returns False, having written nothing, if a quantity it reads is not finite.
+        Returns False if a quantity it reads is not finite (then nothing is written) or
+        if what it wrote is not (then the caller discards the state: the estimator streams
+        every batch on a copy).
         """
         n = counters[0]
         d = B.shape[1]
@@ -564,6 +567,23 @@ if HAVE_NUMBA:
                     mt[i] += G[i] * f
             for i in range(n):
                 pd[i] -= Wout[0, i] * Wout[0, i] / beta_s
+        return _committed_ok(LT, RT, mT, counters[0])
+
+    @njit(cache=True, fastmath=_FM)
+    def _committed_ok(LT, RT, mT, n):
+        """What a step wrote is finite and the factors keep a positive diagonal (O(n))."""
+        for i in range(n):
+            if not (LT[i, i] > 0.0 and RT[i, i] > 0.0):  # also False for NaN
+                return False
+            if not (math.isfinite(LT[i, i]) and math.isfinite(RT[i, i])):
+                return False
+            for t in range(mT.shape[0]):
+                if not math.isfinite(mT[t, i]):
+                    return False
+        if n > 0:
+            for i in range(n):  # the newest Cholesky row (the only one an addition writes)
+                if not math.isfinite(LT[i, n - 1]):
+                    return False
         return True
 
     @njit(cache=True, fastmath=_FM)
@@ -721,7 +741,7 @@ class RowStepper:
         self.counters = np.zeros(2, dtype=np.int64)
 
     def step(self, state, x, y, kx, kxx, now) -> bool:
-        """One observation; False (nothing written) if a quantity is not finite."""
+        """One observation; False if a quantity it reads or writes is not finite."""
         if state.size != self.size:
             self._alloc(state.size, state.m.shape[1])
         c = self.counters

@@ -88,7 +88,7 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     tol : float, default=1e-4
         Novelty tolerance relative to ``k(x, x)``; 0 keeps every new point that is not
         numerically dependent on the basis (relative novelty above ``NOVELTY_FLOOR``,
-        machine epsilon to the power 2/3).  Published implementations use 1e-6 to 1e-4.
+        a quarter of machine epsilon to the power 2/3).  Published implementations use 1e-6 to 1e-4.
     deletion : {"kl", "oldest"}, default="kl"
         Which basis vector leaves when the basis is over capacity: the lowest KL score
         ``alpha_i^2 / (Q_ii + C_ii)`` of Csató & Opper, discounted by ``forgetting`` (default),
@@ -367,11 +367,14 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return ("stream", spec) if spec is not None else ("rows", None)
 
     def _stream_atomic(self, X: np.ndarray, y: np.ndarray) -> None:
-        # Every row is checked before it writes anything, so a single row can run in place;
-        # a batch runs on a copy that replaces the state only when all its rows succeeded.
-        state = self._state if X.shape[0] == 1 else self._state.copy()
+        # Every step is checked before and after it writes (_updates.check_committed); the
+        # batch runs on a copy that replaces the state only when all its rows succeeded, so
+        # a refused batch (its last row or a one-row partial_fit included) changes nothing.
+        state = self._state.copy()
         try:
-            state = self._stream(state, X, y)
+            # Overflow and NaN are detected by the checks (and refused), not warned about.
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                state = self._stream(state, X, y)
             _check_state(state)
         except FloatingPointError as exc:
             raise ValueError(
@@ -423,6 +426,12 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     def _stream_rows(self, st, X, Y, refresh_every, compiled: bool) -> SOGPState:
         """A Python loop over rows: numpy kernel rows, compiled or numpy steps."""
+        # Each step makes BLAS calls on O(k)-sized data: a threaded BLAS only adds
+        # synchronisation (measured 20x slower on a busy 2-core machine), so one thread.
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            return self._stream_rows_1(st, X, Y, refresh_every, compiled)
+
+    def _stream_rows_1(self, st, X, Y, refresh_every, compiled: bool) -> SOGPState:
         kvec, kdiag, _ = self._fast_functions()
         noise, tol, capacity = self.noise_variance_, float(self.tol), self.capacity
         rule = self.deletion
@@ -587,6 +596,18 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     @property
     def n_basis_(self) -> int:
         return self._view("n_basis_").n
+
+
+_BLAS: list = []
+
+
+def _blas_controller():
+    """A cached ``threadpoolctl.ThreadpoolController`` (building one inspects libraries)."""
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0]
 
 
 def _check_state(st: SOGPState) -> None:

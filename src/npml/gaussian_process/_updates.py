@@ -99,9 +99,9 @@ whatever the deletion rule).  That bounds the conditioning:
 ``cond(K_B) <= n^2 / NOVELTY_FLOOR`` (for a stationary kernel).  The floor is tied to the
 machine precision: a triangular solve with ``L`` has a forward error of about
 ``eps * cond(L) * |a|``, so the computed novelty carries an absolute error of about
-``eps * cond(L) * k(x, x)`` and ``NOVELTY_FLOOR = eps^(2/3)`` (3.7e-11) keeps the floor above
-it for ``cond(L) <= 1 / sqrt(NOVELTY_FLOOR)``.  Projecting a point of novelty ``gamma`` costs
-an error of order ``gamma / sigma^2`` relative to the exact GP, 4e-7 at the floor for a
+``eps * cond(L) * k(x, x)`` and ``NOVELTY_FLOOR = eps^(2/3) / 4`` (9.2e-12) keeps the floor
+above it for ``cond(L) <= 1 / sqrt(NOVELTY_FLOOR)``.  Projecting a point of novelty ``gamma`` costs
+an error of order ``gamma / sigma^2`` relative to the exact GP, 1e-7 at the floor for a
 noise variance of 1e-4 of the prior variance: in exact mode the model matches the exact GP
 to that order, and a numerically dependent point (a duplicate, a point of a dense grid) is
 always projected rather than added.
@@ -139,6 +139,7 @@ __all__ = [
     "NOVELTY_FLOOR",
     "SOGPState",
     "carlson_update",
+    "check_committed",
     "delete_basis_vector",
     "deletion_scores",
     "grow",
@@ -311,8 +312,10 @@ def observe(
     Parameters
     ----------
     state : SOGPState
-        Modified in place, unless a ``FloatingPointError`` is raised: every quantity the
-        step reads is checked to be finite before anything is written.
+        Modified in place.  Every quantity the step reads is checked to be finite before
+        anything is written (a ``FloatingPointError`` then leaves ``state`` untouched), and
+        what it wrote is checked after (:func:`check_committed`; a ``FloatingPointError``
+        then means ``state`` must be discarded).
     x : ndarray of shape (n_features,)
     y : ndarray of shape (n_targets,)
     kx : ndarray of shape (state.size,)
@@ -418,6 +421,7 @@ def observe(
                 # moment-matching one for any other (see the module docstring).
                 marginal = rule == "oldest" or victim != state.n - 1
                 delete_basis_vector(state, victim, marginal=marginal)
+            check_committed(state)
             return state.n > 0 and state.birth[state.n - 1] == stamp
     # Sparse update: the projection of (x, y) onto the basis.
     if near >= 0:
@@ -426,7 +430,29 @@ def observe(
     carlson_update(R[:n, :n], phi[:n], noise)
     m[:n] += g[:n, None] * resid
     state.pdiag[:n] -= s_sp * s_sp / beta_s
+    check_committed(state)
     return False
+
+
+def check_committed(state: SOGPState) -> None:
+    """Raise ``FloatingPointError`` unless what a step wrote is finite and well formed.
+
+    O(n): the whitened mean is finite, the diagonals of ``L`` and ``R`` are finite and
+    positive, and the newest row of ``L`` is finite.  The estimator streams every batch on
+    a copy of the state, so a step that fails here (after writing) is discarded whole.
+    """
+    n = state.n
+    if n == 0:
+        return
+    dl = np.diagonal(state.L)[:n]
+    dr = np.diagonal(state.R)[:n]
+    ok = (
+        bool(np.all(dl > 0) and np.all(dr > 0))
+        and bool(np.isfinite(dl).all() and np.isfinite(dr).all())
+        and bool(np.isfinite(state.m[:n]).all() and np.isfinite(state.L[n - 1, :n]).all())
+    )
+    if not ok:
+        raise FloatingPointError("the update wrote non-finite values")
 
 
 def _kl_log_scores(alpha, pdiag, age, forgetting):
