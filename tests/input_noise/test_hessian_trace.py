@@ -92,8 +92,8 @@ def test_kernel_trace_matches_full_hessian_and_finite_differences(rng, name):
 )
 def test_fused_profiles_equal_the_generic_profile_path(rng, kernel):
     from npml.input_noise import radial_hessian_trace
-    from npml.kernels import describe_kernel, radial_profile
     from npml.input_noise._hessian_trace import _radial_kind
+    from npml.kernels import describe_kernel, radial_profile
 
     X = rng.uniform(-1.5, 1.5, size=(6, D))
     Y = np.vstack([X[:2], rng.uniform(-1.5, 1.5, size=(4, D))])  # r = 0 included

@@ -15,7 +15,6 @@ from sklearn.neighbors import NearestNeighbors
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..kernels import median_pairwise_distance
 from ..utils import check_array_arg, check_bool_array_arg
 from ._graphs import knn_graph
 from ._validation import check_partial_labels
