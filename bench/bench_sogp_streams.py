@@ -15,14 +15,22 @@ default settings (compiled loop, KL deletion with forgetting).  Reported:
   sliding-window exact GP (scikit-learn, ``capacity`` points spread evenly over the last
   10,000 rows), and the ratio model / window.
 
+Speed (``--speed``, also part of the default run): updates per second at capacity 200 in 5-D
+with one thread, for the compiled and the numpy loop, on an i.i.d. stream (a full basis: a
+deletion at nearly every update) and on a 5-D random walk; the models are first filled to
+capacity, then a fresh slice is streamed and timed; medians of 5 repeats.
+
 Run:  python bench/bench_sogp_streams.py [--n 1000000] [--capacities 20 200] [--quick]
+      python bench/bench_sogp_streams.py --speed        (the speed table only)
 Writes bench/results/sogp_streams.json.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -103,17 +111,64 @@ def run(label, kind, d, noise_std, capacity, n, batch=10_000, seed=0) -> dict:
     return out
 
 
+def speed(repeats: int = 5) -> list[dict]:
+    """Updates/s at k = 200, 5-D, one thread: compiled and numpy loops, two kinds of data."""
+    rng = np.random.default_rng(0)
+    Xi = rng.uniform(-3, 3, (60_000, 5))
+    yi = np.sin(Xi).sum(1) + 0.1 * rng.standard_normal(len(Xi))
+    walk = make_stream("random_walk", 60_000, n_features=5, noise=0.1, random_state=0)
+    data = {
+        "i.i.d. uniform 5-D": (Xi, yi, RBF(1.0)),
+        "random walk 5-D": (walk.data, walk.target, RBF(walk.length_scale)),
+    }
+    rows = []
+    with threadpool_limits(1):
+        for label, (X, y, kernel) in data.items():
+            warm = SparseOnlineGPRegressor(kernel, alpha=0.01, capacity=200).fit(
+                X[:20_000], y[:20_000]
+            )
+            for loop, n in (("compiled", 20_000), ("numpy", 3_000)):
+                rates = []
+                for _ in range(repeats):
+                    gp = copy.deepcopy(warm).set_params(loop=loop)
+                    t0 = time.perf_counter()
+                    gp.partial_fit(X[20_000 : 20_000 + n], y[20_000 : 20_000 + n])
+                    rates.append(n / (time.perf_counter() - t0))
+                row = {
+                    "data": label,
+                    "loop": loop,
+                    "capacity": 200,
+                    "n_basis": gp.n_basis_,
+                    "updates_per_s_median": float(np.median(rates)),
+                    "updates_per_s_all": rates,
+                }
+                print(
+                    f"{label:20s} {loop:8s}: {row['updates_per_s_median']:9,.0f} upd/s", flush=True
+                )
+                rows.append(row)
+    return rows
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="updates per stream")
     parser.add_argument("--capacities", type=int, nargs="+", default=[20, 200])
     parser.add_argument("--quick", action="store_true", help="50,000 updates, capacity 30")
+    parser.add_argument("--speed", action="store_true", help="only the speed table")
     args = parser.parse_args()
     n, caps = (50_000, [30]) if args.quick else (args.n, args.capacities)
-    rows = [run(*stream, k, n) for stream in STREAMS for k in caps]
+    speed_rows = speed()
+    rows = [] if args.speed else [run(*stream, k, n) for stream in STREAMS for k in caps]
     OUT.mkdir(exist_ok=True)
-    meta = {"machine": platform.machine(), "python": platform.python_version(), "n": n}
-    (OUT / "sogp_streams.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+    meta = {
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "n": n,
+        "cpu_count": os.cpu_count(),
+        "note": "development run on a shared 2-core machine; re-measure on a quiet one",
+    }
+    out = {"meta": meta, "speed": speed_rows, "rows": rows}
+    (OUT / "sogp_streams.json").write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

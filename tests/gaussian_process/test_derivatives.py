@@ -88,3 +88,20 @@ def test_errors(rng):
 
     with pytest.raises(NotFittedError):
         predict_gradient(SparseOnlineGPRegressor(), X)
+
+
+@pytest.mark.parametrize(
+    ("X", "message"),
+    [
+        (np.array([[np.nan, 0.0]]), "X contains NaN or infinity"),
+        (np.array([[np.inf, 0.0]]), "X contains NaN or infinity"),
+        (np.zeros(2), "X must be 2-D"),
+        ([["a", "b"]], "X must be an array of numbers"),
+    ],
+)
+def test_bad_prediction_input_is_a_value_error_naming_x(rng, X, message):
+    Xt, y = _data(rng)
+    gp = GaussianProcessRegressor(K.RBF(), optimizer=None).fit(Xt[:, :2], y)
+    for f in (predict_gradient, predict_hessian):
+        with pytest.raises(ValueError, match=message):
+            f(gp, X)

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from sklearn.gaussian_process import kernels as K
 
 from npml.gaussian_process._updates import (
-    NOVELTY_FLOOR,
+    REDUNDANCY_FLOOR,
     carlson_update,
     delete_basis_vector,
     deletion_scores,
@@ -193,7 +193,7 @@ def test_numerically_dependent_points_are_projected_and_redundant_vectors_named(
     # A point that makes a basis vector numerically dependent: its neighbour is named.
     st_ = _stream(np.array([[0.0], [0.01]]), np.ones(2), size=4)
     assert st_.n == 2 and redundant_basis_vector(st_) == -1
-    st_.qdiag[1] = 2.0 / (NOVELTY_FLOOR * st_.kdiag[1])
+    st_.qdiag[1] = 2.0 / (REDUNDANCY_FLOOR * st_.kdiag[1])
     assert redundant_basis_vector(st_) == 1
 
 

@@ -242,3 +242,41 @@ def test_models_without_an_expansion_are_a_type_error():
 
     with pytest.raises(TypeError, match="kernel-expansion"):
         kernel_expansion(Ridge().fit(np.zeros((3, 1)), np.zeros(3)))
+
+
+@pytest.mark.parametrize(
+    ("X", "Y", "order", "message"),
+    [
+        (np.array([[np.nan]]), np.ones((2, 1)), 1, "X contains NaN or infinity"),
+        (np.ones((2, 1)), np.array([[0.0], [np.inf]]), 1, "Y contains NaN or infinity"),
+        (np.ones(3), np.ones((2, 1)), 1, "X must be 2-D"),
+        (np.ones((2, 1)), np.ones((2, 1, 1)), 1, "Y must be 2-D"),
+        (np.ones((2, 2)), np.ones((2, 1)), 1, "same number of features"),
+        (np.ones((2, 1)), np.ones((2, 1)), 3, "order must be an integer in"),
+        (np.ones((2, 1)), np.ones((2, 1)), 1.0, "order must be an integer"),
+    ],
+)
+def test_kernel_derivatives_refuse_bad_input_naming_the_argument(X, Y, order, message):
+    with pytest.raises(ValueError, match=message):
+        kernel_derivatives(K.RBF(1.0), X, Y, order=order)
+
+
+def test_kernel_derivatives_refuse_a_length_scale_of_the_wrong_size():
+    with pytest.raises(ValueError, match="3 features but the kernel has 2 length scales"):
+        kernel_derivatives(K.RBF([1.0, 2.0]), np.ones((2, 3)), np.ones((2, 3)))
+
+
+def test_median_pairwise_distance_refuses_non_finite_input():
+    with pytest.raises(ValueError, match="X contains NaN"):
+        median_pairwise_distance([[0.0], [np.nan]])
+
+
+def test_has_kernel_expansion_names_the_protocol():
+    from sklearn.linear_model import Ridge
+
+    from npml.gaussian_process import SparseOnlineGPRegressor
+    from npml.kernels import has_kernel_expansion
+
+    assert has_kernel_expansion(GaussianProcessRegressor())
+    assert has_kernel_expansion(SparseOnlineGPRegressor())
+    assert not has_kernel_expansion(Ridge())

@@ -14,9 +14,9 @@ npml model with a ``kernel_expansion()`` method.
 from __future__ import annotations
 
 import numpy as np
-from sklearn.utils.validation import check_array
 
 from ..kernels import check_supported_kernel, describe_kernel, kernel_derivatives, kernel_expansion
+from ..utils import check_array_arg
 
 __all__ = ["predict_gradient", "predict_hessian"]
 
@@ -28,7 +28,7 @@ def _derivative(model, X, order: int) -> np.ndarray:
     exp = kernel_expansion(model)
     desc = describe_kernel(exp.kernel)
     check_supported_kernel(desc)
-    X = check_array(X, dtype=float)
+    X = check_array_arg(X, "X", ndim=2)
     centres = exp.centres
     if X.shape[1] != centres.shape[1]:
         raise ValueError(

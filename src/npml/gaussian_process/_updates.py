@@ -92,19 +92,26 @@ trajectory and keeps periodic streams' far side.
 **Which points become basis vectors.**  A point is added only if its novelty is above
 ``max(tol, NOVELTY_FLOOR) * k(x, x)``; otherwise it is projected (sparse update).  Adding a
 point lowers the leave-one-out novelty ``1 / (K_B^{-1})_ii`` of its neighbours; a basis
-vector whose leave-one-out novelty falls below ``NOVELTY_FLOOR * k(b_i, b_i)`` has become
+vector whose leave-one-out novelty falls below ``REDUNDANCY_FLOOR * k(b_i, b_i)`` has become
 numerically dependent on the others and is removed at once (the KL-optimal deletion below,
 whatever the deletion rule).  That bounds the conditioning:
-``lambda_min(K_B) >= 1 / tr(K_B^{-1}) >= NOVELTY_FLOOR * k_min / n``, so
-``cond(K_B) <= n^2 / NOVELTY_FLOOR`` (for a stationary kernel).  The floor is tied to the
-machine precision: a triangular solve with ``L`` has a forward error of about
+``lambda_min(K_B) >= 1 / tr(K_B^{-1}) >= REDUNDANCY_FLOOR * k_min / n``, so
+``cond(K_B) <= n^2 / REDUNDANCY_FLOOR`` (for a stationary kernel).  The floors are tied to
+the machine precision: a triangular solve with ``L`` has a forward error of about
 ``eps * cond(L) * |a|``, so the computed novelty carries an absolute error of about
-``eps * cond(L) * k(x, x)`` and ``NOVELTY_FLOOR = eps^(2/3) / 4`` (9.2e-12) keeps the floor
-above it for ``cond(L) <= 1 / sqrt(NOVELTY_FLOOR)``.  Projecting a point of novelty ``gamma`` costs
-an error of order ``gamma / sigma^2`` relative to the exact GP, 1e-7 at the floor for a
-noise variance of 1e-4 of the prior variance: in exact mode the model matches the exact GP
-to that order, and a numerically dependent point (a duplicate, a point of a dense grid) is
-always projected rather than added.
+``eps * cond(L) * k(x, x)``, and the entry floor must stay above it: ``eps^(2/3)`` does for
+``cond(L)`` up to ``1 / sqrt(eps^(2/3))`` (about 3e5).  That bound is a worst case (a
+basis whose every vector sits at the floor); in practice ``cond(L)`` stays far below it, and
+the floors are set lower, from measurements: ``NOVELTY_FLOOR = eps^(2/3) / 40`` (9.2e-13)
+and ``REDUNDANCY_FLOOR = NOVELTY_FLOOR / 10`` (a hysteresis, so that a vector is not removed
+the moment a neighbour arrives at the entry floor).  Removing a dependent vector or
+projecting a dependent point changes the mean by an amount that grows with the floor (the
+part of ``k(., b_j)`` the other vectors do not span has norm ``sqrt(gamma_j)``); over 300
+random 1-D grids with duplicates (noise variances 1e-2 to 1e-1) the largest error of exact
+mode relative to scikit-learn was 3e-6 with both floors at ``eps^(2/3) / 4`` and 5e-7 with
+the values above, and the long-stream health checks (1e5 to 1e6 updates, see
+``bench/bench_sogp_streams.py``) hold with them.  A numerically dependent point (a
+duplicate, a point of a dense grid) is always projected rather than added.
 
 **Bookkeeping.**  ``diag(P)`` and ``diag(Q)`` are kept as vectors, updated with the exact
 rank-one formulas of each step (``P -= s s^T / beta`` with ``s = L^{-T} S a``; insertion adds
@@ -137,6 +144,7 @@ from scipy.linalg import blas, solve_triangular
 
 __all__ = [
     "NOVELTY_FLOOR",
+    "REDUNDANCY_FLOOR",
     "SOGPState",
     "carlson_update",
     "check_committed",
@@ -151,10 +159,12 @@ __all__ = [
     "whitened",
 ]
 
-#: Relative novelty below which a point never becomes a basis vector, and leave-one-out
-#: novelty below which a basis vector is removed (see the module docstring): a quarter of
-#: machine epsilon to the power 2/3, about 9e-12.
-NOVELTY_FLOOR = float(np.finfo(float).eps ** (2.0 / 3.0) / 4.0)
+#: Relative novelty below which a point never becomes a basis vector (see the module
+#: docstring): machine epsilon to the power 2/3 over 40, about 9e-13.
+NOVELTY_FLOOR = float(np.finfo(float).eps ** (2.0 / 3.0) / 40.0)
+#: Relative leave-one-out novelty below which a basis vector is removed as numerically
+#: dependent: a tenth of the entry floor (a hysteresis, see the module docstring).
+REDUNDANCY_FLOOR = NOVELTY_FLOOR / 10.0
 
 _dtrsv = blas.dtrsv
 _dtrmv = blas.dtrmv
@@ -372,7 +382,7 @@ def observe(
         beta = beta_s + gamma
         inc = e * e / gamma
         qd = state.qdiag[:n] + inc
-        redundant = bool(np.any(qd * state.kdiag[:n] * NOVELTY_FLOOR > 1.0))
+        redundant = bool(np.any(qd * state.kdiag[:n] * REDUNDANCY_FLOOR > 1.0))
         sf = s_sp - e  # L_ext^{-T} S_ext a_ext, old coordinates (the new one is 1)
         victim = -1  # the vector to delete for capacity, when known before the update
         if not redundant and capacity is not None and n + 1 > capacity:
@@ -488,14 +498,14 @@ def redundant_basis_vector(state: SOGPState) -> int:
 
     The leave-one-out novelty of ``b_i`` is ``1 / (K_B^{-1})_ii``.  Adding a point lowers it
     for its neighbours; a vector that becomes numerically dependent on the others is
-    removed (with the KL-optimal correction) so that ``cond(K_B) <= n^2 / NOVELTY_FLOOR``.
+    removed (with the KL-optimal correction) so that ``cond(K_B) <= n^2 / REDUNDANCY_FLOOR``.
     """
     n = state.n
     if n < 2:
         return -1
     ratio = state.qdiag[:n] * state.kdiag[:n]
     j = int(np.argmax(ratio))
-    return j if ratio[j] * NOVELTY_FLOOR > 1.0 else -1
+    return j if ratio[j] * REDUNDANCY_FLOOR > 1.0 else -1
 
 
 def swap_adjacent(state: SOGPState, i: int) -> None:
@@ -581,7 +591,7 @@ def delete_basis_vector(state: SOGPState, j: int, marginal: bool = False) -> Non
 def refresh_diagonals(state: SOGPState) -> None:
     """Recompute ``diag(K_B^{-1})`` and the KL denominators exactly from the factors.
 
-    Their rank-one updates accumulate round-off (the entries reach ``1 / NOVELTY_FLOOR``);
+    Their rank-one updates accumulate round-off (the entries reach ``1 / REDUNDANCY_FLOOR``);
     an O(n^3) recomputation every O(n) basis changes keeps them honest at an amortised
     O(n^2).  They only rank basis vectors for deletion: the posterior never reads them.
     """

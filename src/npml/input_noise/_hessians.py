@@ -22,6 +22,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from ..gaussian_process import predict_hessian
+from ..kernels import has_kernel_expansion
 from ..utils import check_array_arg, check_int_arg
 
 __all__ = [
@@ -209,7 +210,6 @@ def check_hessian_support(model) -> None:
 
     Works on unfitted models, so a meta-estimator can refuse before a slow fit.
     """
-    from sklearn.gaussian_process import GaussianProcessRegressor
 
     if isinstance(model, Pipeline):
         *pre, (_, last) = model.steps
@@ -230,7 +230,7 @@ def check_hessian_support(model) -> None:
         check_hessian_support(model.regressor)
     elif isinstance(model, MLPRegressor):
         _check_mlp(model)
-    elif not (isinstance(model, GaussianProcessRegressor) or hasattr(model, "kernel_expansion")):
+    elif not has_kernel_expansion(model):
         raise ValueError(
             f"cannot compute an exact input Hessian of {type(model).__name__}; supported: "
             "GaussianProcessRegressor, npml GP models, MLPRegressor (smooth activation), "

@@ -24,6 +24,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..kernels import has_kernel_expansion
 from ..utils import check_array_arg, check_option, check_scalar_arg
 from ._hessian_corrected import default_gp
 from ._hessians import check_input_noise, power_of_two_scale
@@ -299,9 +300,7 @@ default=0.0
         self.target_scale_ = target_scale
         self.input_noise_cov_ = S
         final = _final_estimator(first)
-        self._probabilistic = isinstance(final, GaussianProcessRegressor) or hasattr(
-            final, "kernel_expansion"
-        )
+        self._probabilistic = has_kernel_expansion(final)
         return self
 
     def predict_curves(self, X, return_std=False):

@@ -7,8 +7,8 @@
 - :func:`kernel_derivatives` (first and second input derivatives) and
   :func:`check_supported_kernel`.
 - :func:`make_kernel_vector` / :func:`make_kernel_diag`: fast one-point evaluations.
-- :class:`KernelExpansion` and :func:`kernel_expansion`: a model's posterior mean as a
-  kernel expansion (npml models expose ``kernel_expansion()``).
+- :class:`KernelExpansion`, :func:`kernel_expansion` and :func:`has_kernel_expansion`: a
+  model's posterior mean as a kernel expansion (npml models expose ``kernel_expansion()``).
 - :func:`median_pairwise_distance`: the usual data-driven length scale.
 """
 
@@ -22,7 +22,7 @@ from ._description import (
     describe_kernel,
 )
 from ._distances import median_pairwise_distance
-from ._expansion import KernelExpansion, kernel_expansion
+from ._expansion import KernelExpansion, has_kernel_expansion, kernel_expansion
 from ._profiles import radial_profile
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "check_supported_kernel",
     "compiled_spec",
     "describe_kernel",
+    "has_kernel_expansion",
     "kernel_derivatives",
     "kernel_expansion",
     "make_kernel_diag",

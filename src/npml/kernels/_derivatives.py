@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from sklearn.gaussian_process import kernels as K
 
+from ..utils import check_array_arg, check_int_arg
 from ._description import KernelDescription, describe_kernel
 from ._profiles import radial_profile
 
@@ -172,6 +173,15 @@ def kernel_derivatives(
     """
     desc = _described(kernel)
     check_supported_kernel(desc)
-    X = np.asarray(X, dtype=float)
-    Y = np.asarray(Y, dtype=float)
+    order = check_int_arg(order, "order", low=0, high=2)
+    X = check_array_arg(X, "X", ndim=2, allow_empty=True)
+    Y = check_array_arg(Y, "Y", ndim=2, allow_empty=True)
+    if X.shape[1] != Y.shape[1]:
+        raise ValueError(
+            f"X and Y must have the same number of features; got X of shape {X.shape} and "
+            f"Y of shape {Y.shape}."
+        )
+    ls = desc.length_scale
+    if ls is not None and ls.size > 1 and ls.size != X.shape[1]:
+        raise ValueError(f"X has {X.shape[1]} features but the kernel has {ls.size} length scales.")
     return _value(desc, X, Y, order)

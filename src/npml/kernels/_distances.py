@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.distance import pdist
 
+from ..utils import check_array_arg
+
 __all__ = ["median_pairwise_distance"]
 
 
@@ -26,5 +28,6 @@ def median_pairwise_distance(X) -> float:
     >>> median_pairwise_distance([[0.0], [1.0], [3.0]])
     2.0
     """
-    dist = pdist(np.asarray(X, dtype=float))
+    X = check_array_arg(X, "X", ndim=2)
+    dist = pdist(X)
     return float(np.median(dist[dist > 0])) if np.any(dist > 0) else 1.0

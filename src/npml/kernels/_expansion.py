@@ -18,7 +18,9 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Kernel
 from sklearn.utils.validation import check_is_fitted
 
-__all__ = ["KernelExpansion", "kernel_expansion"]
+from ..utils._sklearn_compat import gpr_target_normalisation
+
+__all__ = ["KernelExpansion", "has_kernel_expansion", "kernel_expansion"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,14 +86,15 @@ def _gpr_expansion(model: GaussianProcessRegressor) -> KernelExpansion:
 def _gpr_target_scaling(model, X: np.ndarray, w: np.ndarray):
     """``(y_scale, y_offset)`` that ``normalize_y=True`` applied to the targets.
 
-    scikit-learn keeps them in private attributes; this is the only place npml reads them.
-    Should they move, the values are recovered publicly instead, by solving
-    ``predict(x) = s * k(x, X) @ alpha + o`` in least squares at two training points.
+    scikit-learn keeps them in private attributes, read only by
+    :func:`npml.utils._sklearn_compat.gpr_target_normalisation`.  Should they move, the
+    values are recovered publicly instead, by solving ``predict(x) = s * k(x, X) @ alpha + o``
+    in least squares at a few training points.
     """
     n_t = w.shape[1]
-    std = getattr(model, "_y_train_std", None)
-    mean = getattr(model, "_y_train_mean", None)
-    if std is not None and mean is not None:
+    found = gpr_target_normalisation(model)
+    if found is not None:
+        std, mean = found
         return (
             np.broadcast_to(np.asarray(std, dtype=float), (n_t,)).copy(),
             np.broadcast_to(np.asarray(mean, dtype=float), (n_t,)).copy(),
@@ -104,6 +107,17 @@ def _gpr_target_scaling(model, X: np.ndarray, w: np.ndarray):
         A = np.stack([base[:, t], np.ones(len(idx))], axis=1)
         (scale[t], offset[t]), *_ = np.linalg.lstsq(A, pred[:, t], rcond=None)
     return scale, offset
+
+
+def has_kernel_expansion(model) -> bool:
+    """Whether :func:`kernel_expansion` accepts ``model`` (fitted or not).
+
+    True for a ``GaussianProcessRegressor``, a :class:`KernelExpansion` and any object with a
+    callable ``kernel_expansion()`` method (the protocol npml models follow).
+    """
+    return isinstance(model, GaussianProcessRegressor | KernelExpansion) or callable(
+        getattr(model, "kernel_expansion", None)
+    )
 
 
 def kernel_expansion(model) -> KernelExpansion:

@@ -2,7 +2,8 @@
 
 scikit-learn's declarative parameter validation (``Interval``, ``StrOptions``,
 ``HasMethods``, ``_fit_context``) is what every scikit-learn estimator uses, but it lives in
-private modules that may move between releases.  npml imports it only from here, so an
+private modules that may move between releases; so do the target-normalisation constants of
+a fitted ``GaussianProcessRegressor``.  npml imports it only from here, so an
 upgrade of scikit-learn touches this file alone.  Tested by ``tests/utils``.
 """
 
@@ -25,6 +26,7 @@ __all__ = [
     "RealNotInt",
     "StrOptions",
     "fit_context",
+    "gpr_target_normalisation",
     "validate_params",
 ]
 
@@ -46,3 +48,17 @@ def validate_params(estimator) -> None:
         estimator.get_params(deep=False),
         caller_name=type(estimator).__name__,
     )
+
+
+def gpr_target_normalisation(model):
+    """``(y_std, y_mean)`` of a fitted ``GaussianProcessRegressor(normalize_y=True)``, or None.
+
+    scikit-learn keeps them in the private attributes ``_y_train_std`` and
+    ``_y_train_mean``; None when they are absent (a release that renamed them), so the
+    caller can recover them from public predictions instead.
+    """
+    std = getattr(model, "_y_train_std", None)
+    mean = getattr(model, "_y_train_mean", None)
+    if std is None or mean is None:
+        return None
+    return std, mean
