@@ -12,6 +12,7 @@ from npml.gaussian_process._updates import (
     delete_basis_vector,
     deletion_scores,
     grow,
+    move_to_end,
     new_state,
     observe,
     redundant_basis_vector,
@@ -149,6 +150,28 @@ def test_swapping_basis_vectors_keeps_the_posterior(rng):
     np.testing.assert_allclose(Q2, Q[np.ix_(perm, perm)], rtol=1e-9, atol=1e-11)
     for M in (st_.L, st_.R):
         assert np.all(np.triu(M[:7, :7], 1) == 0.0) and np.all(np.diag(M)[:7] > 0)
+
+
+@pytest.mark.parametrize("j", [0, 3, 10, 18])
+def test_moving_a_basis_vector_to_the_end_equals_the_adjacent_swaps(rng, j):
+    X = rng.uniform(-3, 3, size=(20, 2))
+    st_ = _stream(X, np.sin(X).sum(1), size=21)
+    assert st_.n == 20
+    B, alpha, C, Q, _ = _dense(st_)
+    by_swaps = st_.copy()
+    for i in range(j, 19):
+        swap_adjacent(by_swaps, i)
+    move_to_end(st_, j)
+    perm = [*range(j), *range(j + 1, 20), j]
+    B2, alpha2, C2, Q2, _ = _dense(st_)
+    np.testing.assert_array_equal(B2, B[perm])
+    np.testing.assert_allclose(alpha2, alpha[perm], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(C2, C[np.ix_(perm, perm)], rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(Q2, Q[np.ix_(perm, perm)], rtol=1e-8, atol=1e-9)
+    for name in ("L", "R", "m"):
+        np.testing.assert_allclose(getattr(st_, name), getattr(by_swaps, name), atol=1e-12)
+    for M in (st_.L, st_.R):
+        assert np.all(np.triu(M[:20, :20], 1) == 0.0) and np.all(np.diag(M)[:20] > 0)
 
 
 def test_kl_scores_oldest_rule_and_incremental_diagonals(rng):

@@ -151,6 +151,7 @@ __all__ = [
     "delete_basis_vector",
     "deletion_scores",
     "grow",
+    "move_to_end",
     "new_state",
     "observe",
     "redundant_basis_vector",
@@ -542,6 +543,40 @@ def swap_adjacent(state: SOGPState, i: int) -> None:
         arr[[i, i1]] = arr[[i1, i]]
 
 
+def _lq_lower(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(T, Z)`` with ``M @ Z = T`` lower triangular with a non-negative diagonal, Z orthogonal."""
+    Z, U = np.linalg.qr(M.T)  # M^T = Z U, so M Z = U^T
+    sign = np.where(np.diagonal(U) < 0.0, -1.0, 1.0)
+    return U.T * sign, Z * sign
+
+
+def move_to_end(state: SOGPState, j: int) -> None:
+    """Move basis vector ``j`` to the last position (same posterior, factors re-triangularised).
+
+    The same result as the adjacent swaps ``j, j+1, ..., n-2`` (:func:`swap_adjacent`), by
+    one orthogonal transformation of the trailing block: with the rows of ``L`` permuted,
+    ``L_p[j:, j:] Z`` is made lower triangular (an LQ factorisation), ``Z^T`` acts on the
+    whitened coordinates (rows of ``m`` and ``R``), and a second LQ factorisation of
+    ``R[j:, j:]`` (a rotation of its columns, which leaves ``R R^T`` unchanged) restores its
+    triangle.  O((n - j)^3) flops in LAPACK instead of O(n (n - j)) in Python-level steps.
+    """
+    n = state.n
+    if j >= n - 1:
+        return
+    perm = np.r_[np.arange(j), np.arange(j + 1, n), j]
+    L, R, m = state.L, state.R, state.m
+    L[:n, :n] = L[perm, :n]
+    T, Z = _lq_lower(L[j:n, j:n])
+    L[j:n, j:n] = T
+    # The whitened coordinates belong to the columns of L (not permuted): u' = Z^T u.
+    m[j:n] = Z.T @ m[j:n]
+    R[j:n, :n] = Z.T @ R[j:n, :n]
+    T2, _ = _lq_lower(R[j:n, j:n])
+    R[j:n, j:n] = T2
+    for arr in (state.B, state.qdiag, state.pdiag, state.kdiag, state.birth, state.seen):
+        arr[:n] = arr[perm]
+
+
 def delete_basis_vector(state: SOGPState, j: int, marginal: bool = False) -> None:
     """Remove basis vector ``j`` in place.
 
@@ -549,8 +584,11 @@ def delete_basis_vector(state: SOGPState, j: int, marginal: bool = False) -> Non
     ``marginal=True`` keeps the exact marginal posterior of the remaining basis values (the
     moment-matching projection; see the module docstring).
     """
-    for i in range(j, state.n - 1):
-        swap_adjacent(state, i)
+    if state.n - j > 8:
+        move_to_end(state, j)  # one pair of QR factorisations in LAPACK
+    else:
+        for i in range(j, state.n - 1):
+            swap_adjacent(state, i)
     L, R, m = state.L, state.R, state.m
     last = state.n - 1
     delta = L[last, last]
