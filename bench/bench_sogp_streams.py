@@ -167,8 +167,12 @@ def main():
         "cpu_count": os.cpu_count(),
         "note": "development run on a shared 2-core machine; re-measure on a quiet one",
     }
+    path = OUT / "sogp_streams.json"
+    if args.speed and path.exists():  # keep the stream rows of the last full run
+        old = json.loads(path.read_text())
+        rows, meta = old.get("rows", []), {**old.get("meta", {}), "speed_rerun": True}
     out = {"meta": meta, "speed": speed_rows, "rows": rows}
-    (OUT / "sogp_streams.json").write_text(json.dumps(out, indent=1))
+    path.write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
