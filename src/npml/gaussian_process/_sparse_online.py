@@ -13,7 +13,6 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, Kernel, WhiteKernel
 from sklearn.gaussian_process.kernels import ConstantKernel as C
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..kernels import (
@@ -23,6 +22,7 @@ from ..kernels import (
     make_kernel_diag,
     make_kernel_vector,
 )
+from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from . import _fast_stream
 from ._updates import (
     NOVELTY_FLOOR,
@@ -106,8 +106,13 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         discount is the KL score after back-to-prior forgetting of the information the
         vector has not refreshed; it leaves the posterior itself untouched.  0.998 (a
         half-life of about 350 observations) was chosen from measurements on drifting,
-        periodic and robot-arm streams; for trajectories that revisit a region only after
-        many more observations than that, use a value closer to 1.
+        periodic and robot-arm streams (recent RMSE against a same-budget sliding-window
+        exact GP on a dense time series, capacity 30: 1.8x without forgetting, 0.11x, 0.05x,
+        0.05x for 0.9995, 0.999, 0.998); for trajectories that revisit a region only after
+        many more observations than that, use a value closer to 1.  At a capacity that
+        barely covers a periodic trajectory (20 basis vectors for a lap of 13 length scales)
+        the default ``tol`` makes the basis churn near the current point; ``tol=1e-2`` then
+        gives 0.19x the window's error where the default gives 3.1x.
     optimizer : {"fmin_l_bfgs_b"} or None, default=None
         ``None`` keeps the kernel hyperparameters and ``alpha`` fixed.  Otherwise, before
         streaming, they are learned by maximising the exact marginal likelihood of a
@@ -248,7 +253,7 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         self : SparseOnlineGPRegressor
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=True)
         self._forget()
         self._initialise(X, y)
@@ -277,7 +282,7 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         first = not hasattr(self, "_state")
         if first:
-            self._validate_params()
+            validate_params(self)
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
         if first:
             self._initialise(X, y)
