@@ -536,10 +536,11 @@ class ForwardModelIK(_EnergyIK):
         self._expansion = None
         self._rbf = None
         try:
-            expansion = kernel_expansion(self.forward_model_)
-            check_supported_kernel(expansion[0])
+            e = kernel_expansion(self.forward_model_)  # a npml.kernels.KernelExpansion
+            check_supported_kernel(e.kernel)
         except (TypeError, ValueError):
             return
+        expansion = (e.kernel, e.centres, e.weights, e.y_scale, e.y_offset, e.squeeze)
         self._expansion = expansion
         kernel, centres, w, scale, offset, _ = expansion
         rbf = _rbf_parameters(kernel)
