@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF, Kernel
 
-from ..gaussian_process._kernels import median_pairwise_distance
+from ..kernels import median_pairwise_distance
 from ..utils._sklearn_compat import Interval, StrOptions
 from ._base import BaseBinaryEncoder, affine_scores
 

@@ -4,7 +4,7 @@ The Hessian correction of eq. (19) needs only the trace ``tr(Sigma H_g(x))``, no
 Hessian.  For a kernel expansion ``g(x) = s sum_j w_j k(x, c_j) + o`` with a stationary
 kernel the trace is another kernel-weighted sum.  With ``Lambda = diag(l^2)``,
 ``delta = Lambda^{-1} (x - c)`` and the radial profile ``(k, g, h)`` of
-:mod:`npml.gaussian_process._kernels` (``hess k = g Lambda^{-1} + h delta delta^T``)::
+:mod:`npml.kernels` (``hess k = g Lambda^{-1} + h delta delta^T``)::
 
     tr(Sigma hess k(x, c)) = g(r) tr(Sigma Lambda^{-1}) + h(r) |R^T (x - c)|^2,
 
@@ -34,7 +34,7 @@ from sklearn.neural_network import MLPRegressor
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from ..gaussian_process import check_supported_kernel, kernel_derivatives, kernel_expansion
+from ..kernels import check_supported_kernel, kernel_derivatives, kernel_expansion
 from ..utils import check_array_arg, check_option, check_scalar_arg
 from ._hessians import (
     _ACTIVATIONS,
@@ -70,12 +70,8 @@ class _Expansion(NamedTuple):
 
 
 def _expansion(model) -> _Expansion:
-    # The one place that reads kernel_expansion(): a positional tuple today, a dataclass
-    # with named fields in the kernel layer that replaces it.
     e = kernel_expansion(model)
-    if hasattr(e, "centres"):
-        return _Expansion(e.kernel, e.centres, e.weights, e.y_scale, e.y_offset, e.squeeze)
-    return _Expansion(*e)
+    return _Expansion(e.kernel, e.centres, e.weights, e.y_scale, e.y_offset, e.squeeze)
 
 
 def _psd_root(P: np.ndarray) -> np.ndarray:
