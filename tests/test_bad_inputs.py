@@ -106,6 +106,13 @@ def _sogp():
 
 
 @functools.cache
+def _nigp():
+    from npml.input_noise import NIGPRegressor
+
+    return NIGPRegressor(n_iter=1, max_optimizer_iter=20).fit(X2, Y1)
+
+
+@functools.cache
 def _mlp():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -227,6 +234,7 @@ def _specs() -> list[Spec]:
     import npml.gaussian_process as gp
     import npml.hashing as h
     import npml.input_noise as inn
+    import npml.kernels as kn
     import npml.rl as rl
     import npml.robotics as rb
     import npml.semi_supervised as ss
@@ -266,6 +274,161 @@ def _specs() -> list[Spec]:
                 {"model": Fixed(_gp(), "a fitted model"), "X": Arr(X2[:5], fixed_axes=(1,))},
             )
         )
+
+    # ------------------------------------------------------------------ kernels
+    # The kernel layer (npml.kernels) and its re-exports in npml.gaussian_process.
+    add(Spec("kernels.check_supported_kernel", kn.check_supported_kernel, {"kernel": kern}))
+    add(
+        Spec(
+            "kernels.kernel_derivatives",
+            kn.kernel_derivatives,
+            {
+                "kernel": kern,
+                "X": Arr(X2[:5], fixed_axes=(1,)),
+                "Y": Arr(X2[:4], fixed_axes=(1,)),
+                "order": Int(2, low=0, high=2),
+            },
+        )
+    )
+    add(Spec("kernels.kernel_expansion", kn.kernel_expansion, {"model": Fixed(_gp())}))
+    expansion_args = {
+        "kernel": kern,
+        "centres": Arr(X2[:5], rows=True),
+        "weights": Arr(np.linspace(-0.5, 0.5, 5)[:, None], rows=True),
+        "y_scale": Arr(np.array([2.0]), fixed_axes=(0,)),
+        "y_offset": Arr(np.array([0.5]), fixed_axes=(0,)),
+        "squeeze": Fixed(True, "a flag (squeeze=True with two targets is refused)"),
+    }
+    for mod in ("kernels", "gaussian_process"):
+        add(
+            Spec(
+                f"{mod}.KernelExpansion",
+                kn.KernelExpansion,
+                expansion_args,
+                # the record is built and evaluated: its mean must be finite
+                call=lambda **kw: kn.KernelExpansion(**kw).mean(X2[:3]),
+            )
+        )
+    add(
+        Spec(
+            "kernels.KernelExpansion.mean",
+            kn.KernelExpansion.mean,
+            {"X": Arr(X2[:3], fixed_axes=(1,))},
+            call=lambda X: kn.kernel_expansion(_gp()).mean(X),
+        )
+    )
+    add(Spec("kernels.has_kernel_expansion", kn.has_kernel_expansion, {"model": Fixed(_gp())}))
+    add(Spec("kernels.describe_kernel", kn.describe_kernel, {"kernel": kern}))
+    add(
+        Spec(
+            "kernels.KernelDescription",
+            kn.KernelDescription,
+            {
+                "kind": Opt("rbf", tuple(kn.RADIAL_CODES)),
+                "kernel": kern,
+                "amplitude": Real(1.5),
+                "length_scale": Arr(np.array([0.7, 0.4]), data=False),
+                "extra": Real(0.0),
+                "parts": Fixed((), "operands (a tuple of descriptions; a wrong count is refused)"),
+                "reason": Fixed("", "free text"),
+            },
+            # the description is built and compiled into a closure: its values must be finite
+            call=lambda **kw: kn.make_kernel_vector(kn.KernelDescription(**kw))(X2[0], X2),
+        )
+    )
+    add(
+        Spec(
+            "kernels.KernelDescription.first_unsupported",
+            kn.KernelDescription.first_unsupported,
+            {},
+            call=lambda: (
+                kn.describe_kernel(K.RBF(0.7) * K.ExpSineSquared()).first_unsupported().kind
+            ),
+        )
+    )
+    add(
+        Spec(
+            "kernels.KernelDescription.scaled",
+            kn.KernelDescription.scaled,
+            {"factor": Real(2.0)},
+            call=lambda factor: kn.describe_kernel(K.RBF(0.7)).scaled(factor).amplitude,
+        )
+    )
+    add(
+        Spec(
+            "kernels.CompiledSpec",
+            kn.CompiledSpec,
+            {
+                "code": Int(4, low=0, high=4),
+                "amplitude": Real(1.5),
+                "inv_l2": Arr(np.array([2.0, 6.0])),
+                "extra": Real(1.0, 0.0, include_low=False),
+            },
+            call=lambda **kw: kn.CompiledSpec(**kw).inv_l2,
+        )
+    )
+    add(
+        Spec(
+            "kernels.compiled_spec",
+            kn.compiled_spec,
+            {"kernel": kern, "n_features": Int(2, low=1)},
+            call=lambda **kw: kn.compiled_spec(**kw).inv_l2,
+        )
+    )
+    add(
+        Spec(
+            "kernels.make_kernel_vector",
+            kn.make_kernel_vector,
+            {"kernel": kern},
+            call=lambda kernel: kn.make_kernel_vector(kernel)(X2[0], X2),
+        )
+    )
+    add(
+        Spec(
+            "kernels.make_kernel_diag",
+            kn.make_kernel_diag,
+            {"kernel": kern, "n_features": Int(2, low=1)},
+            call=lambda kernel, n_features: kn.make_kernel_diag(kernel, n_features)(X2[0]),
+        )
+    )
+    add(
+        Spec(
+            "kernels.median_pairwise_distance",
+            kn.median_pairwise_distance,
+            {"X": Arr(X2)},
+        )
+    )
+    add(
+        Spec(
+            "kernels.radial_profile",
+            kn.radial_profile,
+            {
+                "code": Int(4, low=0, high=4),
+                # an empty r2 gives empty profiles, as numpy's elementwise functions do; +inf
+                # is a valid squared distance (profile 0), so NaN, -inf and negatives are
+                # checked in tests/kernels instead of by the generic nan/inf variants
+                "r2": Arr(np.array([0.0, 0.5, 2.0]), ndim=(0, 1, 2), empty=False, nan=False),
+                "extra": Real(1.0, 0.0, include_low=False),
+                "order": Int(2, low=0, high=2),
+            },
+        )
+    )
+    add(
+        Spec(
+            "gaussian_process.SparseOnlineGPRegressor.kernel_expansion",
+            gp.SparseOnlineGPRegressor.kernel_expansion,
+            {},
+            call=lambda: _sogp().kernel_expansion().mean(X2[:3]),
+        )
+    )
+    add(
+        Spec(
+            "input_noise.NIGPRegressor.kernel_expansion",
+            inn.NIGPRegressor.kernel_expansion,
+            {},
+            call=lambda: _nigp().kernel_expansion().mean(X2[:3]),
+        )
+    )
 
     # ------------------------------------------------------------------ rl
     add(
@@ -1635,6 +1798,19 @@ def _specs() -> list[Spec]:
                 "n_samples": Int(50, low=1),
                 "random_state": Fixed(0, "a seed"),
                 "range_fraction": Real(0.5, 0.0, 1.0, include_low=False),
+            },
+        )
+    )
+    add(
+        Spec(
+            "datasets.make_stream",
+            ds.make_stream,
+            {
+                "kind": Opt("random_walk", tuple(ds.STREAM_KINDS)),
+                "n_samples": Int(50, low=1),
+                "n_features": Int(2, low=1),
+                "noise": Real(0.05, 0.0),
+                "random_state": Fixed(0, "a seed"),
             },
         )
     )

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from sklearn.utils import Bunch, check_random_state
 
+from ..utils import check_int_arg, check_option, check_scalar_arg
+
 __all__ = ["STREAM_KINDS", "make_stream"]
 
 #: Stream kinds and the RBF length scale that suits each.
@@ -67,19 +69,15 @@ def make_stream(
     >>> s.data.shape, s.target.shape
     ((1000, 3), (1000,))
     """
-    if kind not in STREAM_KINDS:
-        raise ValueError(f"kind must be one of {sorted(STREAM_KINDS)}; got {kind!r}.")
-    if int(n_samples) < 1:
-        raise ValueError(f"n_samples must be a positive integer; got {n_samples!r}.")
-    if kind == "random_walk" and int(n_features) < 1:
-        raise ValueError(f"n_features must be a positive integer; got {n_features!r}.")
-    if not (np.isfinite(noise) and noise >= 0):
-        raise ValueError(f"noise must be a finite non-negative number; got {noise!r}.")
-    n = int(n_samples)
+    kind = check_option(kind, "kind", STREAM_KINDS)
+    n = check_int_arg(n_samples, "n_samples", low=1)
+    # checked for every kind (only the random walk reads it) so a typo never passes silently
+    n_features = check_int_arg(n_features, "n_features", low=1)
+    noise = check_scalar_arg(noise, "noise", low=0.0)
     rng = check_random_state(random_state)
     t = np.arange(n, dtype=float)
     if kind == "random_walk":
-        X = np.cumsum(0.01 * rng.standard_normal((n, int(n_features))), axis=0)
+        X = np.cumsum(0.01 * rng.standard_normal((n, n_features)), axis=0)
         truth = _smooth_target(X)
     elif kind == "time_series":
         X = (t / 200.0)[:, None]

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import check_supported_kernel, describe_kernel, kernel_derivatives, kernel_expansion
+from ..kernels import check_supported_kernel, describe_kernel, kernel_expansion
+from ..kernels._derivatives import _kernel_derivatives
 from ..utils import check_array_arg
 
 __all__ = ["predict_gradient", "predict_hessian"]
@@ -42,7 +43,7 @@ def _derivative(model, X, order: int) -> np.ndarray:
     chunk = max(1, _BLOCK_ENTRIES // (m * d**order))
     for start in range(0, n, chunk):
         sl = slice(start, min(n, start + chunk))
-        _, G, H = kernel_derivatives(desc, X[sl], centres, order)
+        _, G, H = _kernel_derivatives(desc, X[sl], centres, order)
         if order == 1:
             out[sl] = np.einsum("nmd,mt->ndt", G, ws)
         else:

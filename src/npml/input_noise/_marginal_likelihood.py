@@ -28,7 +28,11 @@ from scipy.spatial.distance import cdist
 from sklearn.gaussian_process import kernels as K
 from sklearn.utils import check_random_state
 
-from ..kernels import check_supported_kernel, describe_kernel, kernel_derivatives, radial_profile
+from ..kernels import check_supported_kernel, describe_kernel, kernel_derivatives
+
+# unchecked profiles: the optimiser's inner loop (r2 may hold inf/NaN at extreme scales,
+# handled by the objective)
+from ..kernels._profiles import _radial_profile as radial_profile
 from ..utils import check_array_arg, check_int_arg, check_scalar_arg
 
 __all__ = ["GPHyperparameters", "fit_gp_hyperparameters"]

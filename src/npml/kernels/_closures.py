@@ -13,8 +13,9 @@ from collections.abc import Callable
 import numpy as np
 from sklearn.gaussian_process import kernels as K
 
+from ..utils import check_int_arg
 from ._description import RADIAL_CODES, KernelDescription, describe_kernel
-from ._profiles import radial_profile
+from ._profiles import _radial_profile
 
 __all__ = ["KernelVector", "make_kernel_diag", "make_kernel_vector"]
 
@@ -31,7 +32,9 @@ def make_kernel_vector(kernel: K.Kernel | KernelDescription) -> KernelVector:
     Returns
     -------
     callable
-        ``f(x, Y)`` with x of shape (d,) and Y of shape (m, d), returning shape (m,).
+        ``f(x, Y)`` with x of shape (d,) and Y of shape (m, d), returning shape (m,).  The
+        closure does not check its inputs (it runs once per on-line update); validate them
+        where they enter.
     """
     desc = kernel if isinstance(kernel, KernelDescription) else describe_kernel(kernel)
     f = _vector(desc)
@@ -62,7 +65,7 @@ def _vector(desc: KernelDescription) -> KernelVector:
             diff = Y - x
             np.square(diff, out=diff)
             r2 = diff @ w if w.shape[0] > 1 else diff.sum(1) * w[0]
-            return radial_profile(code, r2, extra)[0]
+            return _radial_profile(code, r2, extra)[0]
 
         return f
     if kind == "constant":
@@ -92,8 +95,23 @@ def make_kernel_diag(
     """Compile ``kernel`` into ``f(x) -> k(x, x)`` for one point ``x`` of shape (n_features,).
 
     Stationary kernels have a constant diagonal, which is evaluated once.
+
+    Parameters
+    ----------
+    kernel : sklearn.gaussian_process.kernels.Kernel or KernelDescription
+    n_features : int
+        Number of input features (>= 1).
+
+    Returns
+    -------
+    callable
+        ``f(x)`` with x of shape (n_features,), returning a float.  Like
+        :func:`make_kernel_vector`'s, it does not check ``x`` (it runs once per update).
     """
+    n_features = check_int_arg(n_features, "n_features", low=1)
     kernel = kernel.kernel if isinstance(kernel, KernelDescription) else kernel
+    if not isinstance(kernel, K.Kernel):
+        raise TypeError(f"kernel must be a scikit-learn kernel; got {type(kernel).__name__}.")
     if kernel.is_stationary():
         value = float(kernel.diag(np.zeros((1, n_features)))[0])
         return lambda x: value

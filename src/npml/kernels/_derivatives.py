@@ -19,7 +19,7 @@ from sklearn.gaussian_process import kernels as K
 
 from ..utils import check_array_arg, check_int_arg
 from ._description import KernelDescription, describe_kernel
-from ._profiles import radial_profile
+from ._profiles import _radial_profile
 
 __all__ = ["check_supported_kernel", "kernel_derivatives"]
 
@@ -55,7 +55,7 @@ def _stationary(desc: KernelDescription, X: np.ndarray, Y: np.ndarray, order: in
     diff = X[:, None, :] - Y[None, :, :]  # (n, m, d)
     delta = diff * inv_l2
     r2 = np.einsum("nmd,nmd->nm", diff, delta)
-    k, g, h = radial_profile(desc.code, r2, desc.extra, order)
+    k, g, h = _radial_profile(desc.code, r2, desc.extra, order)
     G = H = None
     if order >= 1:
         G = g[..., None] * delta
@@ -147,10 +147,10 @@ def kernel_derivatives(
     ----------
     kernel : sklearn.gaussian_process.kernels.Kernel or KernelDescription
         A supported kernel (see the module docstring).
-    X : ndarray of shape (n, d)
-        Points at which the derivative is taken.
-    Y : ndarray of shape (m, d)
-        Second arguments (for example training inputs or basis vectors).
+    X : array-like of shape (n, d)
+        Points at which the derivative is taken (finite, at least one).
+    Y : array-like of shape (m, d)
+        Second arguments (for example training inputs or basis vectors; at least one).
     order : {0, 1, 2}, default=2
         Highest derivative to compute.
 
@@ -174,8 +174,8 @@ def kernel_derivatives(
     desc = _described(kernel)
     check_supported_kernel(desc)
     order = check_int_arg(order, "order", low=0, high=2)
-    X = check_array_arg(X, "X", ndim=2, allow_empty=True)
-    Y = check_array_arg(Y, "Y", ndim=2, allow_empty=True)
+    X = check_array_arg(X, "X", ndim=2)
+    Y = check_array_arg(Y, "Y", ndim=2)
     if X.shape[1] != Y.shape[1]:
         raise ValueError(
             f"X and Y must have the same number of features; got X of shape {X.shape} and "
@@ -184,4 +184,10 @@ def kernel_derivatives(
     ls = desc.length_scale
     if ls is not None and ls.size > 1 and ls.size != X.shape[1]:
         raise ValueError(f"X has {X.shape[1]} features but the kernel has {ls.size} length scales.")
+    return _value(desc, X, Y, order)
+
+
+def _kernel_derivatives(desc: KernelDescription, X: np.ndarray, Y: np.ndarray, order: int):
+    """:func:`kernel_derivatives` without input checks, for callers that have validated
+    ``X`` and ``Y`` (float, 2-D, same features; ``Y`` may have no rows) and the kernel."""
     return _value(desc, X, Y, order)

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.gaussian_process import kernels as K
 
+from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
+
 __all__ = [
     "RADIAL_CODES",
     "CompiledSpec",
@@ -33,6 +35,25 @@ _MATERN_KINDS = {0.5: "matern12", 1.5: "matern32", 2.5: "matern52"}
 
 #: Kinds whose input derivatives npml implements.
 _DIFFERENTIABLE = {*RADIAL_CODES, "constant", "white", "dot", "sum", "product", "power"}
+
+#: Every kind a description may have.
+KINDS = (*RADIAL_CODES, "constant", "white", "dot", "sum", "product", "power", "other")
+
+#: Number of operands of the composite kinds.
+_N_PARTS = {"sum": 2, "product": 2, "power": 1}
+
+
+def _check_length_scale(value, name: str) -> np.ndarray:
+    """Positive length scales whose ``1 / l**2`` is a finite float (1-D, as float)."""
+    ls = check_array_arg(value, name, ndim=1)
+    with np.errstate(over="ignore", divide="ignore"):
+        inv = 1.0 / ls**2
+    if np.any(ls <= 0) or not np.all(np.isfinite(inv)):
+        raise ValueError(
+            f"{name} must hold positive length scales of at least about 1e-154 (their "
+            f"inverse squares are the kernel's weights); got {ls!r}."
+        )
+    return ls
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +89,41 @@ class KernelDescription:
     parts: tuple[KernelDescription, ...] = field(default=())
     reason: str = ""
 
+    def __post_init__(self) -> None:
+        # Built once per kernel (never per on-line update): cheap enough to check it all.
+        check_option(self.kind, "kind", KINDS)
+        if not isinstance(self.kernel, K.Kernel):
+            raise TypeError(
+                f"kernel must be a scikit-learn kernel; got {type(self.kernel).__name__}."
+            )
+        object.__setattr__(self, "amplitude", check_scalar_arg(self.amplitude, "amplitude"))
+        object.__setattr__(self, "extra", check_scalar_arg(self.extra, "extra"))
+        if self.kind in RADIAL_CODES:
+            if self.length_scale is None:
+                raise ValueError(f"length_scale is required for the radial kind {self.kind!r}.")
+            ls = _check_length_scale(self.length_scale, "length_scale")
+            object.__setattr__(self, "length_scale", ls)
+        elif self.length_scale is not None:
+            raise ValueError(
+                f"length_scale must be None for the non-radial kind {self.kind!r}; got "
+                f"{self.length_scale!r}."
+            )
+        if self.kind == "rq" and self.extra <= 0:
+            raise ValueError(f"extra (the rational-quadratic alpha) must be > 0; got {self.extra}.")
+        parts = tuple(self.parts) if isinstance(self.parts, tuple | list) else None
+        if parts is None or not all(isinstance(p, KernelDescription) for p in parts):
+            raise ValueError(
+                f"parts must be a tuple of KernelDescription; got {type(self.parts).__name__}."
+            )
+        if len(parts) != _N_PARTS.get(self.kind, 0):
+            raise ValueError(
+                f"parts must hold {_N_PARTS.get(self.kind, 0)} operands for kind "
+                f"{self.kind!r}; got {len(parts)}."
+            )
+        object.__setattr__(self, "parts", parts)
+        if not isinstance(self.reason, str):
+            raise ValueError(f"reason must be a string; got {type(self.reason).__name__}.")
+
     @property
     def code(self) -> int:
         """Radial-profile code, or -1 for a non-radial kind."""
@@ -93,10 +149,18 @@ class KernelDescription:
         return None
 
     def scaled(self, factor: float) -> KernelDescription:
+        """This description with its amplitude multiplied by ``factor`` (a finite real)."""
+        factor = check_scalar_arg(factor, "factor")
+        amplitude = self.amplitude * factor
+        if not np.isfinite(amplitude):
+            raise ValueError(
+                f"factor={factor!r} times the amplitude {self.amplitude!r} overflows; use a "
+                "smaller factor."
+            )
         return KernelDescription(
             self.kind,
             self.kernel,
-            self.amplitude * factor,
+            amplitude,
             self.length_scale,
             self.extra,
             self.parts,
@@ -122,6 +186,8 @@ def describe_kernel(kernel: K.Kernel) -> KernelDescription:
     >>> d.kind, d.amplitude, d.length_scale.tolist()
     ('rbf', 2.0, [1.0, 0.5])
     """
+    if not isinstance(kernel, K.Kernel):
+        raise TypeError(f"kernel must be a scikit-learn kernel; got {type(kernel).__name__}.")
     kind = type(kernel)
     if kind is K.RBF:
         return _radial("rbf", kernel)
@@ -198,9 +264,36 @@ class CompiledSpec:
     inv_l2: np.ndarray
     extra: float
 
+    def __post_init__(self) -> None:
+        # Built once per fit; the compiled loop reads the checked fields.
+        object.__setattr__(
+            self, "code", check_int_arg(self.code, "code", low=0, high=max(RADIAL_CODES.values()))
+        )
+        object.__setattr__(self, "amplitude", check_scalar_arg(self.amplitude, "amplitude"))
+        inv_l2 = np.ascontiguousarray(check_array_arg(self.inv_l2, "inv_l2", ndim=1))
+        if np.any(inv_l2 < 0):
+            raise ValueError(f"inv_l2 (1 / length_scale**2) must be >= 0; got {inv_l2!r}.")
+        object.__setattr__(self, "inv_l2", inv_l2)
+        extra = check_scalar_arg(self.extra, "extra")
+        if self.code == RADIAL_CODES["rq"] and extra <= 0:
+            raise ValueError(f"extra (the rational-quadratic alpha) must be > 0; got {extra}.")
+        object.__setattr__(self, "extra", extra)
+
 
 def compiled_spec(kernel: K.Kernel | KernelDescription, n_features: int) -> CompiledSpec | None:
-    """The :class:`CompiledSpec` of a radial kernel (times a constant), else None."""
+    """The :class:`CompiledSpec` of a radial kernel (times a constant), else None.
+
+    Parameters
+    ----------
+    kernel : sklearn.gaussian_process.kernels.Kernel or KernelDescription
+    n_features : int
+        Number of input features (>= 1); the length scales are broadcast to it.
+
+    Returns
+    -------
+    CompiledSpec or None
+    """
+    n_features = check_int_arg(n_features, "n_features", low=1)
     desc = kernel if isinstance(kernel, KernelDescription) else describe_kernel(kernel)
     if not desc.is_radial:
         return None

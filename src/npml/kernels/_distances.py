@@ -29,5 +29,10 @@ def median_pairwise_distance(X) -> float:
     2.0
     """
     X = check_array_arg(X, "X", ndim=2)
-    dist = pdist(X)
-    return float(np.median(dist[dist > 0])) if np.any(dist > 0) else 1.0
+    # Distances of the data divided by its largest entry, scaled back: squares of data near
+    # 1e300 would overflow (inf) and those of data near 1e-300 underflow (all zero).
+    scale = float(np.max(np.abs(X)))
+    if scale == 0.0:
+        return 1.0
+    dist = pdist(X / scale)
+    return float(np.median(dist[dist > 0])) * scale if np.any(dist > 0) else 1.0

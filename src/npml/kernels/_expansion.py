@@ -18,6 +18,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Kernel
 from sklearn.utils.validation import check_is_fitted
 
+from ..utils import check_array_arg, check_same_length
 from ..utils._sklearn_compat import gpr_target_normalisation
 
 __all__ = ["KernelExpansion", "has_kernel_expansion", "kernel_expansion"]
@@ -45,6 +46,35 @@ class KernelExpansion:
     y_offset: np.ndarray
     squeeze: bool
 
+    def __post_init__(self) -> None:
+        # Built once per model (not per prediction): check every field, store float arrays.
+        if not isinstance(self.kernel, Kernel):
+            raise TypeError(
+                f"kernel must be a scikit-learn kernel; got {type(self.kernel).__name__}."
+            )
+        centres = check_array_arg(self.centres, "centres", ndim=2, allow_empty=True)
+        weights = check_array_arg(self.weights, "weights", ndim=2, allow_empty=True)
+        check_same_length(centres=centres, weights=weights)
+        if centres.shape[1] < 1:
+            raise ValueError(f"centres must have at least one feature; got {centres.shape}.")
+        n_t = weights.shape[1]
+        if n_t < 1:
+            raise ValueError(f"weights must have at least one target column; got {weights.shape}.")
+        y_scale = check_array_arg(self.y_scale, "y_scale", shape=(n_t,))
+        y_offset = check_array_arg(self.y_offset, "y_offset", shape=(n_t,))
+        if not isinstance(self.squeeze, bool | np.bool_):
+            raise ValueError(f"squeeze must be True or False; got {self.squeeze!r}.")
+        if self.squeeze and n_t != 1:
+            raise ValueError(f"squeeze=True needs a single target; weights has {n_t} columns.")
+        for name, value in (
+            ("centres", centres),
+            ("weights", weights),
+            ("y_scale", y_scale),
+            ("y_offset", y_offset),
+            ("squeeze", bool(self.squeeze)),
+        ):
+            object.__setattr__(self, name, value)
+
     @property
     def n_features(self) -> int:
         return self.centres.shape[1]
@@ -54,13 +84,18 @@ class KernelExpansion:
         return self.weights.shape[1]
 
     def mean(self, X) -> np.ndarray:
-        """The expansion evaluated at ``X`` of shape (n, n_features).
+        """The expansion evaluated at ``X``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n, n_features)
+            Finite inputs, at least one.
 
         Returns
         -------
         ndarray of shape (n,) if ``squeeze`` else (n, n_targets)
         """
-        X = np.asarray(X, dtype=float)
+        X = check_array_arg(X, "X", shape=(None, self.n_features))
         if self.centres.shape[0] == 0:
             out = np.zeros((X.shape[0], self.n_targets))
         else:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
 from ._description import RADIAL_CODES
 
 __all__ = ["radial_profile"]
@@ -28,23 +29,53 @@ def _safe_inv(r: np.ndarray, power: int) -> np.ndarray:
     return out
 
 
-def radial_profile(code: int, r2: np.ndarray, extra: float = 0.0, order: int = 0):
+def radial_profile(code: int, r2, extra: float = 0.0, order: int = 0):
     """``(k, g, h)`` of profile ``code`` at squared scaled distances ``r2``.
 
     Parameters
     ----------
     code : int
         A value of :data:`~npml.kernels.RADIAL_CODES`.
-    r2 : ndarray
+    r2 : array-like of shape (), (n,) or (n, m)
+        Non-negative squared scaled distances; ``+inf`` (infinitely far) gives 0 for every
+        profile and derivative, an empty array gives empty profiles.
     extra : float, default=0.0
-        Rational-quadratic ``alpha``.
+        Rational-quadratic ``alpha`` (> 0 for that profile; ignored by the others).
     order : {0, 1, 2}, default=0
         ``g`` is None below order 1 and ``h`` below order 2.
 
     Returns
     -------
     k, g, h : ndarray or None, shaped like ``r2``
+
+    Examples
+    --------
+    >>> k, g, h = radial_profile(RADIAL_CODES["rbf"], [0.0, 2.0], order=1)
+    >>> k.round(3).tolist(), h is None
+    ([1.0, 0.368], True)
     """
+    code = check_int_arg(code, "code", low=0, high=max(RADIAL_CODES.values()))
+    # +inf is a valid squared distance (points infinitely far apart, as data near 1e300
+    # give): every profile and derivative is 0 there.  NaN and negatives are refused.
+    r2 = check_array_arg(r2, "r2", ndim=(0, 1, 2), allow_empty=True, finite=False)
+    if np.isnan(r2).any() or (r2.size and float(r2.min()) < 0):
+        raise ValueError(
+            "r2 holds squared distances and must be >= 0 (+inf allowed), without NaN; got "
+            f"min {np.min(r2)!r}."
+        )
+    extra = check_scalar_arg(extra, "extra")
+    if code == RADIAL_CODES["rq"] and extra <= 0:
+        raise ValueError(f"extra (the rational-quadratic alpha) must be > 0; got {extra}.")
+    order = check_int_arg(order, "order", low=0, high=2)
+    far = np.isinf(r2)
+    if not far.any():
+        return _radial_profile(code, r2, extra, order)
+    out = _radial_profile(code, np.where(far, 0.0, r2), extra, order)
+    return tuple(None if a is None else np.where(far, 0.0, a) for a in out)
+
+
+def _radial_profile(code: int, r2: np.ndarray, extra: float = 0.0, order: int = 0):
+    """:func:`radial_profile` without input checks (hot paths: closures, derivatives)."""
     if code == RADIAL_CODES["rbf"]:
         k = np.exp(-0.5 * r2)
         return k, (-k if order >= 1 else None), (k if order >= 2 else None)
