@@ -254,6 +254,8 @@ def test_models_without_an_expansion_are_a_type_error():
         (np.ones((2, 2)), np.ones((2, 1)), 1, "same number of features"),
         (np.ones((2, 1)), np.ones((2, 1)), 3, "order must be an integer in"),
         (np.ones((2, 1)), np.ones((2, 1)), 1.0, "order must be an integer"),
+        (np.ones((0, 1)), np.ones((2, 1)), 1, "X is empty"),
+        (np.ones((2, 1)), np.ones((0, 1)), 1, "Y is empty"),
     ],
 )
 def test_kernel_derivatives_refuse_bad_input_naming_the_argument(X, Y, order, message):
@@ -280,3 +282,154 @@ def test_has_kernel_expansion_names_the_protocol():
     assert has_kernel_expansion(GaussianProcessRegressor())
     assert has_kernel_expansion(SparseOnlineGPRegressor())
     assert not has_kernel_expansion(Ridge())
+
+
+# ----------------------------------------------------------------------------- bad input
+def test_median_pairwise_distance_is_scale_equivariant_at_extreme_scales(rng):
+    # squares of data near 1e300 overflow and those near 1e-300 underflow: the median must
+    # still scale with the data (oracle: the distance at unit scale, times the scale)
+    from scipy.spatial.distance import pdist
+
+    X = rng.normal(size=(30, 3))
+    ref = np.median(pdist(X))
+    for scale in (2.0**996, 2.0**-1000, 1e-160, 1e160):
+        assert median_pairwise_distance(X * scale) == pytest.approx(ref * scale, rel=1e-12)
+
+
+def test_radial_profile_at_infinite_distance_is_zero_and_nan_is_refused():
+    r2 = np.array([0.0, 0.7, np.inf])
+    for name, code in RADIAL_CODES.items():
+        k, g, h = radial_profile(code, r2, 1.3, order=2)
+        k0, g0, h0 = radial_profile(code, r2[:2], 1.3, order=2)
+        np.testing.assert_array_equal(k[:2], k0, err_msg=name)
+        np.testing.assert_array_equal(g[:2], g0, err_msg=name)
+        np.testing.assert_array_equal(h[:2], h0, err_msg=name)
+        assert (k[2], g[2], h[2]) == (0.0, 0.0, 0.0), name
+        # the limit: a large but finite distance is close to it
+        assert radial_profile(code, 1e6, 1.3)[0] < 1e-3, name
+    for bad in (np.nan, -np.inf, -0.5):
+        with pytest.raises(ValueError, match="r2 holds squared distances"):
+            radial_profile(0, np.array([0.0, bad]))
+    with pytest.raises(ValueError, match=r"extra .* must be > 0"):
+        radial_profile(RADIAL_CODES["rq"], 1.0, 0.0)
+    with pytest.raises(ValueError, match="code must be an integer in"):
+        radial_profile(7, 1.0)
+    with pytest.raises(ValueError, match="r2 must be"):
+        radial_profile(0, np.ones((2, 2, 2)))
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"kind": "rfb"}, "Did you mean 'rbf'"),
+        ({"amplitude": np.nan}, "amplitude must be a finite number"),
+        ({"length_scale": np.array([np.nan])}, "length_scale contains NaN"),
+        ({"length_scale": np.array([-1.0])}, "length_scale must hold positive"),
+        ({"length_scale": np.array([1e-200])}, "length_scale must hold positive"),
+        ({"length_scale": None}, "length_scale is required"),
+        ({"length_scale": np.ones((1, 1))}, "length_scale must be 1-D"),
+        ({"extra": np.inf}, "extra must be a finite number"),
+        ({"kind": "rq", "extra": 0.0}, "extra .* must be > 0"),
+        ({"kind": "constant"}, "length_scale must be None"),
+        ({"kind": "sum", "length_scale": None}, "parts must hold 2 operands"),
+        ({"parts": [1, 2]}, "parts must be a tuple of KernelDescription"),
+    ],
+)
+def test_kernel_description_refuses_bad_fields(fields, message):
+    from npml.kernels import KernelDescription
+
+    base = {"kind": "rbf", "kernel": K.RBF(1.0), "length_scale": np.ones(2)}
+    with pytest.raises(ValueError, match=message):
+        KernelDescription(**{**base, **fields})
+    with pytest.raises(TypeError, match="kernel must be a scikit-learn kernel"):
+        KernelDescription(**{**base, "kernel": "rbf"})
+
+
+def test_descriptions_refuse_non_kernels_and_bad_factors():
+    with pytest.raises(TypeError, match="kernel must be a scikit-learn kernel"):
+        describe_kernel("RBF")
+    d = describe_kernel(K.RBF(1.0))
+    assert d.scaled(3.0).amplitude == 3.0
+    for bad, message in ((np.nan, "factor must be a finite"), ("2", "factor must be a real")):
+        with pytest.raises(ValueError, match=message):
+            d.scaled(bad)
+    with pytest.raises(ValueError, match="factor=1e\\+300 times the amplitude"):
+        d.scaled(1e300).scaled(1e300)
+
+
+def test_compiled_spec_and_closure_factories_check_their_arguments():
+    from npml.kernels import CompiledSpec
+
+    spec = compiled_spec(K.RBF(0.5), 2)
+    np.testing.assert_array_equal(spec.inv_l2, [4.0, 4.0])
+    for n in (0, 2.0, "2"):
+        with pytest.raises(ValueError, match="n_features must be an integer"):
+            compiled_spec(K.RBF(0.5), n)
+        with pytest.raises(ValueError, match="n_features must be an integer"):
+            make_kernel_diag(K.RBF(0.5), n)
+    with pytest.raises(TypeError, match="kernel must be a scikit-learn kernel"):
+        make_kernel_diag(None, 2)
+    with pytest.raises(TypeError, match="kernel must be a scikit-learn kernel"):
+        make_kernel_vector(None)
+    for fields, message in (
+        ({"code": 9}, "code must be an integer in"),
+        ({"inv_l2": np.array([np.nan, 1.0])}, "inv_l2 contains NaN"),
+        ({"inv_l2": np.array([-1.0, 1.0])}, "inv_l2 .* must be >= 0"),
+        ({"amplitude": "1"}, "amplitude must be a real number"),
+        ({"code": RADIAL_CODES["rq"], "extra": -1.0}, "extra .* must be > 0"),
+    ):
+        kw = {"code": 0, "amplitude": 1.0, "inv_l2": np.ones(2), "extra": 0.0, **fields}
+        with pytest.raises(ValueError, match=message):
+            CompiledSpec(**kw)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"centres": np.ones((3, 2))}, "same number of rows: centres has 3, weights has 4"),
+        ({"weights": np.ones((4, 0))}, "weights must have at least one target"),
+        ({"weights": np.ones(4)}, "weights must be 2-D"),
+        ({"centres": np.full((4, 2), np.nan)}, "centres contains NaN"),
+        ({"y_scale": np.ones(2)}, "y_scale must have shape"),
+        ({"y_offset": np.array([np.inf])}, "y_offset contains NaN"),
+        ({"squeeze": 1}, "squeeze must be True or False"),
+        (
+            {"weights": np.ones((4, 2)), "y_scale": np.ones(2), "y_offset": np.ones(2)},
+            "squeeze=True needs a single target",
+        ),
+    ],
+)
+def test_kernel_expansion_refuses_bad_fields(fields, message, rng):
+    base = {
+        "kernel": K.RBF(1.0),
+        "centres": rng.normal(size=(4, 2)),
+        "weights": rng.normal(size=(4, 1)),
+        "y_scale": np.ones(1),
+        "y_offset": np.zeros(1),
+        "squeeze": True,
+    }
+    with pytest.raises(ValueError, match=message):
+        KernelExpansion(**{**base, **fields})
+    e = KernelExpansion(**base)
+    with pytest.raises(ValueError, match="X must have shape"):
+        e.mean(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="X contains NaN"):
+        e.mean(np.array([[0.0, np.nan]]))
+    # an expansion over no centres (an empty on-line GP) is valid: the offset
+    empty = KernelExpansion(**{**base, "centres": np.ones((0, 2)), "weights": np.ones((0, 1))})
+    np.testing.assert_array_equal(empty.mean(np.ones((3, 2))), np.zeros(3))
+
+
+def test_make_stream_refuses_bad_arguments_naming_them():
+    from npml.datasets import make_stream
+
+    for kw, message in (
+        ({"kind": "random_wlk"}, "Did you mean 'random_walk'"),
+        ({"n_samples": 0}, "n_samples must be an integer in"),
+        ({"n_samples": 10.5}, "n_samples must be an integer"),
+        ({"n_features": 0}, "n_features must be an integer in"),
+        ({"noise": np.nan}, "noise must be a finite number"),
+        ({"noise": -1.0}, "noise must be a number in"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            make_stream(**{"kind": "random_walk", "n_samples": 10, **kw})

@@ -293,7 +293,8 @@ def compiled_spec(kernel: K.Kernel | KernelDescription, n_features: int) -> Comp
     -------
     CompiledSpec or None
     """
-    n_features = check_int_arg(n_features, "n_features", low=1)
+    if type(n_features) is not int or n_features < 1:  # the common case costs one test
+        n_features = check_int_arg(n_features, "n_features", low=1)
     desc = kernel if isinstance(kernel, KernelDescription) else describe_kernel(kernel)
     if not desc.is_radial:
         return None
@@ -303,4 +304,15 @@ def compiled_spec(kernel: K.Kernel | KernelDescription, n_features: int) -> Comp
             f"have {n_features} features; give one length scale or one per feature."
         )
     ls = np.broadcast_to(desc.length_scale, (n_features,))
-    return CompiledSpec(desc.code, desc.amplitude, np.ascontiguousarray(1.0 / ls**2), desc.extra)
+    return _trusted_spec(desc.code, desc.amplitude, np.ascontiguousarray(1.0 / ls**2), desc.extra)
+
+
+def _trusted_spec(code: int, amplitude: float, inv_l2: np.ndarray, extra: float) -> CompiledSpec:
+    """A :class:`CompiledSpec` of fields read from a (validated) description, unchecked:
+    :func:`compiled_spec` runs once per ``partial_fit`` call of the on-line GP, where the
+    field checks would cost more than the rest of the call's set-up."""
+    spec = object.__new__(CompiledSpec)
+    for name, value in (("code", code), ("amplitude", amplitude), ("inv_l2", inv_l2)):
+        object.__setattr__(spec, name, value)
+    object.__setattr__(spec, "extra", extra)
+    return spec
