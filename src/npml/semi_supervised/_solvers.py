@@ -3,13 +3,27 @@
 ``block_pcg`` solves ``A X = B`` for a sparse symmetric positive definite A and all columns
 of B at once, Jacobi-preconditioned, each column with its own CG recurrence; the columns
 share each sparse product, so A is read once per iteration whatever the number of classes.
+
+Where the time goes (100k-point k-NN graphs, 1% labels, one core): the iteration is bound
+by memory traffic, not arithmetic.  Two changes made it 2-3x cheaper than scipy's sparse
+product plus numpy updates (measured on the swiss-roll system, 131 iterations: 2.25 s CPU
+with scipy, 0.88 s here):
+
+* the unknowns are renumbered by reverse Cuthill-McKee before the solve, so the rows of P
+  that a row of A gathers sit close together in memory (a k-NN graph's natural order is
+  random: every gather was a cache miss);
+* with numba (extra ``fast``) compiled loops do the reductions and the residual,
+  preconditioner and direction updates in two passes, without the temporaries of the numpy
+  expressions.  The sparse product itself stays scipy's ``csr_matvecs``: compiled
+  row-major, column-major and weight-free (0/1 graph) versions were all measured slower.
+
+Without numba the same recurrence runs on scipy/numpy (same iterates up to rounding).
 Measured on the 99k-unknown system of 100k overlapping 10-D blobs
 (``make_blobs(centers=10, cluster_std=3)``, 10-NN graph, 1% labels): 61 iterations to a
 relative residual of 1e-6 (85 to 1e-9) with every label identical to the exact solve.
 Smoothed-aggregation algebraic multigrid (pyamg) needed 8 iterations but cost about 3x as
 much in all on the same system (4 s of set-up; a V-cycle costs about 4 sparse products), so
-it is not used: k-NN graphs of data in several dimensions are well-conditioned enough for
-Jacobi.  A numba version of the iteration was measured slower than scipy's sparse product.
+it is not used.
 """
 
 from __future__ import annotations
@@ -18,13 +32,104 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.exceptions import ConvergenceWarning
 
-__all__ = ["block_pcg"]
+try:
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+__all__ = ["HAVE_NUMBA", "block_pcg"]
+
+#: Systems below this many unknowns are solved without the renumbering (it cannot pay).
+_REORDER_MIN = 5_000
 
 
 def _safe_div(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.divide(a, b, out=np.zeros_like(a), where=b > 0)
+
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _column_dots(P, Q, out):  # pragma: no cover - compiled
+        n, m = P.shape
+        out[:] = 0.0
+        for i in range(n):
+            for j in range(m):
+                out[j] += P[i, j] * Q[i, j]
+
+    @njit(cache=True, nogil=True)
+    def _residual_update(R, Q, inv, alpha, rz, rr):  # pragma: no cover - compiled
+        # R -= alpha Q; rz_j = r_j^T M^{-1} r_j; rr_j = ||r_j||^2
+        n, m = R.shape
+        rz[:] = 0.0
+        rr[:] = 0.0
+        for i in range(n):
+            for j in range(m):
+                r = R[i, j] - alpha[j] * Q[i, j]
+                R[i, j] = r
+                rz[j] += r * r * inv[i]
+                rr[j] += r * r
+
+    @njit(cache=True, nogil=True)
+    def _direction_update(X, P, R, inv, alpha, beta):  # pragma: no cover - compiled
+        # X += alpha P (the step of this iteration), then P = M^{-1} R + beta P
+        n, m = X.shape
+        for i in range(n):
+            for j in range(m):
+                X[i, j] += alpha[j] * P[i, j]
+                P[i, j] = R[i, j] * inv[i] + beta[j] * P[i, j]
+
+
+def _pcg_numba(A, B, inv, target2, maxiter):
+    m = B.shape[1]
+    X = B * inv[:, None]
+    R = B - A @ X
+    P = R * inv[:, None]
+    rz = np.einsum("ij,ij->j", R, P)
+    rr = np.einsum("ij,ij->j", R, R)
+    pq = np.empty(m)
+    it = 0
+    while it < maxiter and not np.all(rr <= target2):
+        Q = A @ P  # scipy's csr_matvecs: faster than every compiled loop tried
+        _column_dots(P, Q, pq)
+        alpha = _safe_div(rz, pq)
+        rz_old = rz
+        rz = np.empty(m)
+        _residual_update(R, Q, inv, alpha, rz, rr)
+        beta = _safe_div(rz, rz_old)
+        _direction_update(X, P, R, inv, alpha, beta)
+        it += 1
+    return X, np.sqrt(rr), it
+
+
+def _pcg_numpy(A, B, inv, target2, maxiter):
+    inv = inv[:, None]
+    X = B * inv
+    R = B - A @ X
+    Z = R * inv
+    P = Z.copy()
+    rz = np.einsum("ij,ij->j", R, Z)
+    rr = np.einsum("ij,ij->j", R, R)
+    it = 0
+    while it < maxiter and not np.all(rr <= target2):
+        Q = A @ P
+        alpha = _safe_div(rz, np.einsum("ij,ij->j", P, Q))
+        X += alpha * P
+        R -= alpha * Q
+        np.multiply(R, inv, out=Z)
+        rz_new = np.einsum("ij,ij->j", R, Z)
+        rr = np.einsum("ij,ij->j", R, R)
+        beta = _safe_div(rz_new, rz)
+        rz = rz_new
+        P *= beta
+        P += Z
+        it += 1
+    return X, np.sqrt(rr), it
 
 
 def block_pcg(
@@ -33,6 +138,9 @@ def block_pcg(
     diag: np.ndarray,
     rtol: float,
     maxiter: int,
+    *,
+    reorder: bool | None = None,
+    compiled: bool | None = None,
 ) -> tuple[np.ndarray, int]:
     """Jacobi-preconditioned conjugate gradients on all columns of ``B`` at once.
 
@@ -45,6 +153,11 @@ def block_pcg(
     rtol : float
         Stop when every column's residual norm is below ``rtol`` times its right-hand side's.
     maxiter : int
+    reorder : bool or None, default=None
+        Renumber the unknowns by reverse Cuthill-McKee for memory locality (``None``: from
+        5,000 unknowns on).  The solution is returned in the original order either way.
+    compiled : bool or None, default=None
+        Use the numba loops (``None``: when numba is installed).
 
     Returns
     -------
@@ -55,31 +168,28 @@ def block_pcg(
         before ``rtol``.
     """
     A = sp.csr_matrix(A, dtype=np.float64)
-    B = np.asarray(B, dtype=np.float64)
-    inv = (1.0 / np.asarray(diag, dtype=np.float64))[:, None]
-    X = B * inv
-    R = B - A @ X
-    Z = R * inv
-    P = Z.copy()
-    rz = np.einsum("ij,ij->j", R, Z)
+    B = np.ascontiguousarray(B, dtype=np.float64)
+    inv = 1.0 / np.asarray(diag, dtype=np.float64)
+    n = A.shape[0]
+    if reorder is None:
+        reorder = n >= _REORDER_MIN
+    if compiled is None:
+        compiled = HAVE_NUMBA
+    perm = None
+    if reorder:
+        perm = reverse_cuthill_mckee(A, symmetric_mode=True)
+        A = A[perm][:, perm]
+        B, inv = B[perm], inv[perm]
+    A.sort_indices()  # neighbouring gathers in increasing address order
     bnorm = np.linalg.norm(B, axis=0)
-    target = rtol * bnorm
-    rnorm = np.linalg.norm(R, axis=0)
-    it = 0
-    while it < maxiter and not np.all(rnorm <= target):
-        Q = A @ P
-        alpha = _safe_div(rz, np.einsum("ij,ij->j", P, Q))
-        X += alpha * P
-        R -= alpha * Q
-        np.multiply(R, inv, out=Z)
-        rz_new = np.einsum("ij,ij->j", R, Z)
-        rnorm = np.sqrt(np.einsum("ij,ij->j", R, R))
-        beta = _safe_div(rz_new, rz)
-        rz = rz_new
-        P *= beta
-        P += Z
-        it += 1
-    if not np.all(rnorm <= target):
+    target2 = (rtol * bnorm) ** 2
+    solve = _pcg_numba if compiled else _pcg_numpy
+    X, rnorm, it = solve(A, B, inv, target2, maxiter)
+    if perm is not None:
+        out = np.empty_like(X)
+        out[perm] = X
+        X = out
+    if not np.all(rnorm**2 <= target2):
         worst = float(np.max(_safe_div(rnorm, bnorm)))
         warnings.warn(
             f"conjugate gradients stopped at max_iter={maxiter} before reaching a relative "
