@@ -130,9 +130,9 @@ def test_iterative_solver_path_matches_the_direct_one(rng, monkeypatch, variant)
     monkeypatch.setattr(mod, "_DIRECT_MAX", 10)
     krylov = LabelPropagation(n_neighbors=8, variant=variant).fit(X, y_part)
     assert krylov.n_iter_ > 1
-    # the default stopping rule (relative residual 1e-7): same labels, scores to ~1e-6
+    # the default stopping rule (relative residual 1e-5): same labels, scores to ~1e-4
     np.testing.assert_array_equal(krylov.transduction_, direct.transduction_)
-    np.testing.assert_allclose(krylov.label_distributions_, direct.label_distributions_, atol=1e-5)
+    np.testing.assert_allclose(krylov.label_distributions_, direct.label_distributions_, atol=1e-4)
     monkeypatch.setattr(mod, "_CG_RTOL", 1e-13)
     tight = LabelPropagation(n_neighbors=8, variant=variant).fit(X, y_part)
     np.testing.assert_allclose(tight.label_distributions_, direct.label_distributions_, atol=1e-9)
@@ -173,6 +173,7 @@ def test_component_shortcut_matches_the_dense_solution(rng, monkeypatch, variant
     diag = T[U].sum(1) if (variant == "zhu-ghahramani" and normalize) else np.ones(U.sum())
     ref = np.linalg.solve(np.diag(diag) - T[np.ix_(U, U)], T[np.ix_(U, L)] @ YL)
     ref /= ref.sum(1, keepdims=True)
+    monkeypatch.setattr(mod, "_CG_RTOL", 1e-12)  # the exact answer, not the default stop
     for direct_max in (10**6, 5):  # sparse LU, then block CG
         monkeypatch.setattr(mod, "_DIRECT_MAX", direct_max)
         lp = LabelPropagation(lambda A, B: W, variant=variant, normalize=normalize).fit(X, y)

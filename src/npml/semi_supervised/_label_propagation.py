@@ -51,10 +51,12 @@ __all__ = ["LabelPropagation", "harmonic_solution"]
 
 #: Unlabelled points up to which the closed form uses a sparse LU factorisation.
 _DIRECT_MAX = 20_000
-#: Relative residual (per class column) at which conjugate gradients stop.  On 100k
-#: overlapping 10-D blobs every label equals the exact solve's from 1e-3 on; 1e-7 keeps the
-#: scores accurate to about 1e-7 (about 68 iterations there, 85 at 1e-9).
-_CG_RTOL = 1e-7
+#: Relative residual (per class column) at which conjugate gradients stop.  Measured at 10^5
+#: points, 1% labels, 10-NN graphs, against a solve to 1e-10: blobs, mixture, moons-10d and
+#: swiss roll give every label of the tight solve and label distributions within 2.3e-5
+#: (worst: swiss roll) at 1e-5, in 41 / 47 / 76 / 95 iterations (60 / 60 / 105 / 131 at
+#: 1e-7, with distributions within 3.4e-7); at 1e-4 one swiss-roll label in 10^5 flips.
+_CG_RTOL = 1e-5
 
 
 def harmonic_solution(
