@@ -7,7 +7,14 @@ from sklearn.datasets import make_moons
 from sklearn.neighbors import NearestNeighbors
 from sklearn.semi_supervised import LabelPropagation as SkLabelPropagation
 
-from npml.semi_supervised import LabelPropagation, knn_graph, rbf_graph
+from npml.semi_supervised import (
+    LabelPropagation,
+    knn_graph,
+    make_propagation_workload,
+    rbf_graph,
+    resolve_knn_algorithm,
+    sparse_exact_cost,
+)
 
 
 def _two_gaussians(rng, n=60):
@@ -437,3 +444,84 @@ def test_auto_uses_nn_descent_for_large_sparse_input():
     assert graphs.resolve_knn_algorithm("auto", 20_000, 2000, sparse=True) == "nn_descent"
     assert graphs.resolve_knn_algorithm("auto", 5_000, 2000, sparse=True) == "exact"
     assert graphs.resolve_knn_algorithm("kd_tree", 10**6, 3) == "kd_tree"
+
+
+# ---------------------------------------------------------------- exact sparse search, CG
+def _sparse_rows_with_duplicates(rng, n=400, d=300):
+    X = sp.random(n, d, density=0.03, random_state=np.random.RandomState(0), format="csr")
+    X = X.toarray()
+    X[10:20] = X[5]  # a block of duplicates: ties at distance 0
+    X[30] = 0.0  # an empty row
+    X[40:45, :] = 0.0
+    X[40:45, :3] = 1.0  # identical rows sharing columns with nobody else
+    return sp.csr_matrix(X)
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_sparse_exact_search_matches_brute_force(rng, n_jobs):
+    from npml.semi_supervised._graphs import HAVE_NUMBA, _sparse_exact_knn
+
+    if not HAVE_NUMBA:
+        pytest.skip("the inverted-index search needs numba")
+    X = _sparse_rows_with_duplicates(rng)
+    D = X.toarray()
+    true_d2 = ((D[:, None, :] - D[None, :, :]) ** 2).sum(-1)
+    k = 8
+    ind, d2 = _sparse_exact_knn(X, k, n_jobs)
+    # the k smallest distances of every row (index sets differ only within ties)
+    np.testing.assert_allclose(d2, np.sort(true_d2, 1)[:, :k], atol=1e-12)
+    np.testing.assert_allclose(np.take_along_axis(true_d2, ind, 1), d2, atol=1e-12)
+    assert (np.diff(d2, axis=1) >= -1e-12).all()
+    for i in range(X.shape[0]):
+        assert np.unique(ind[i]).size == k
+
+
+def test_sparse_knn_graph_equals_the_brute_force_graph():
+    X, _, _ = make_propagation_workload("text", 1500, random_state=4)
+    exact = knn_graph(X, 10, weights="rbf", gamma=1.0)  # auto: inverted index (with numba)
+    brute = knn_graph(X, 10, weights="rbf", gamma=1.0, algorithm="brute")  # scikit-learn
+    assert ((exact > 0) != (brute > 0)).nnz == 0
+    np.testing.assert_allclose(exact.toarray(), brute.toarray(), atol=1e-12)
+    assert (knn_graph(X, 10) != (brute > 0)).nnz == 0
+
+
+def test_sparse_auto_rule_follows_the_exact_cost():
+    pytest.importorskip("pynndescent")
+    import npml.semi_supervised._graphs as graphs
+
+    X, _, _ = make_propagation_workload("text", 2000, random_state=0)
+    cost = sparse_exact_cost(X)
+    df = np.bincount(X.indices, minlength=X.shape[1]).astype(float)
+    assert cost == pytest.approx((df**2).sum() / 2000 + 2000)
+    if graphs.HAVE_NUMBA:
+        limit = graphs.SPARSE_EXACT_MAX_COST
+        assert resolve_knn_algorithm("auto", 10**5, 2000, sparse=True, exact_cost=limit) == (
+            "exact"
+        )
+        assert resolve_knn_algorithm("auto", 50, 2000, sparse=True, exact_cost=2 * limit) == (
+            "nn_descent"
+        )
+
+
+def test_block_pcg_paths_agree_on_an_ill_conditioned_system(rng):
+    # duplicates (huge degree ratios) and weakly linked clusters; the renumbered compiled
+    # path, the numpy path and a direct solve must agree
+    from scipy.sparse.linalg import spsolve
+
+    from npml.semi_supervised._solvers import HAVE_NUMBA, block_pcg
+
+    X = np.vstack([rng.normal(size=(3000, 3)), rng.normal(size=(3000, 3)) + 6.0])
+    X[100:400] = X[100]  # 300 duplicates
+    W = knn_graph(X, 8, weights="rbf", gamma=0.5)
+    W = W + sp.csr_matrix(([1e-6, 1e-6], ([0, 3500], [3500, 0])), shape=W.shape)  # weak link
+    d = np.asarray(W.sum(1)).ravel()
+    ground = np.zeros(W.shape[0])
+    ground[rng.choice(W.shape[0], 30, replace=False)] = d.mean()  # labelled neighbours
+    A = (sp.diags(d + ground) - W).tocsr()
+    B = rng.random((W.shape[0], 3))
+    ref = spsolve(A.tocsc(), B)
+    variants = [(False, False), (True, False)] + ([(False, True), (True, True)] * HAVE_NUMBA)
+    for reorder, compiled in variants:
+        G, it = block_pcg(A, B, A.diagonal(), 1e-11, 5000, reorder=reorder, compiled=compiled)
+        assert 0 < it < 5000
+        np.testing.assert_allclose(G, ref, rtol=1e-6, atol=1e-9)

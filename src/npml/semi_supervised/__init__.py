@@ -8,6 +8,7 @@ from ._graphs import (
     knn_graph,
     rbf_graph,
     resolve_knn_algorithm,
+    sparse_exact_cost,
 )
 from ._label_propagation import LabelPropagation
 from ._laprls import LaplacianRLS, graph_laplacian
@@ -28,5 +29,6 @@ __all__ = [
     "make_propagation_workload",
     "rbf_graph",
     "resolve_knn_algorithm",
+    "sparse_exact_cost",
     "spectral_code_matrix",
 ]

@@ -27,17 +27,26 @@ from sklearn.utils import check_random_state
 
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg, effective_n_jobs
 
+try:
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
 __all__ = [
     "KNN_ALGORITHMS",
     "NN_DESCENT_MIN_FEATURES",
     "NN_DESCENT_MIN_SAMPLES",
     "NN_DESCENT_MIN_SAMPLES_SPARSE",
+    "SPARSE_EXACT_MAX_COST",
     "affinity_matrix",
     "check_graph_input",
     "epsilon_graph",
     "knn_graph",
     "rbf_graph",
     "resolve_knn_algorithm",
+    "sparse_exact_cost",
 ]
 
 #: Values of ``knn_graph(algorithm=...)``.
@@ -52,11 +61,19 @@ NN_DESCENT_MIN_SAMPLES = 30_000
 #: ... and from this many features on: in 2-D cKDTree stayed 10x cheaper than NN-descent at
 #: every size measured, so low-dimensional data keep the exact tree.
 NN_DESCENT_MIN_FEATURES = 6
-#: Sparse rows (text) have no tree search: exact search is brute force, O(n^2).  At 2e4
-#: tf-idf rows (2000 words) NN-descent cost half the CPU time of brute force (9.3 s against
-#: 18.3 s), finding 62% of the exact edges with the same propagation accuracy (0.9998), so
-#: sparse input switches to NN-descent from this many rows.
+#: Without numba, sparse rows (text) have no fast exact search: scikit-learn's brute force
+#: forms the O(n^2) sparse product.  At 2e4 tf-idf rows (2000 words) NN-descent cost half
+#: its CPU time (9.3 s against 18.3 s), finding 62% of the exact edges with the same
+#: propagation accuracy (0.9998), so sparse input then switches to NN-descent from this many
+#: rows.
 NN_DESCENT_MIN_SAMPLES_SPARSE = 10_000
+#: With numba, sparse input is searched exactly (inverted index, :func:`sparse_exact_cost`
+#: multiply-adds per row) up to this cost per row and by NN-descent above.  Measured on the
+#: tf-idf workload (2000 words, 36 per row; one core): the exact search cost about 1.6 ns
+#: per multiply-add (2.4 s at 2e4 rows, cost 8.7e4; 20.7 s at 5e4 rows, cost 2.2e5) and
+#: NN-descent about 0.3 ms per row (5.8 s at 2e4 rows, 35 s at 1e5, finding 63% of the
+#: exact edges): equal near a cost of 2e5 per row.
+SPARSE_EXACT_MAX_COST = 2e5
 #: Largest magnitude accepted in X: squared distances of larger entries overflow float64.
 _MAX_ABS = 1e150
 
@@ -113,6 +130,122 @@ def _have_pynndescent() -> bool:
     return True
 
 
+#: Rows per tile of the exact sparse search: a tile's slice of the inverted index and the
+#: accumulators of a block of queries stay in cache while the block scans it.
+_TILE_ROWS = 4096
+_QUERY_BLOCK = 32
+
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _sparse_topk_block(
+        indptr, indices, data, t_indices, t_data, tile_ptr, sq, k, q0, q1, out_ind, out_d2
+    ):  # pragma: no cover - compiled
+        # Exact k nearest rows of the queries q0..q1.  The dot products with the rows of one
+        # tile are accumulated word by word over the tile's slice of the inverted index
+        # (tile_ptr[w, t]..tile_ptr[w, t + 1] in t_indices / t_data: the rows of tile t
+        # holding word w), shared by the whole block of queries while it is in cache; then
+        # one pass over each query's accumulator keeps the k smallest ||x_j||^2 - 2 x_i.x_j.
+        n = sq.size
+        n_tiles = tile_ptr.shape[1] - 1
+        nq = q1 - q0
+        acc = np.zeros((nq, _TILE_ROWS))
+        best_key = np.full((nq, k), np.inf)
+        best_ind = np.full((nq, k), -1, dtype=np.int64)
+        worst = np.full(nq, np.inf)
+        for t in range(n_tiles):
+            r0 = t * _TILE_ROWS
+            r1 = min(n, r0 + _TILE_ROWS)
+            for q in range(nq):
+                i = q0 + q
+                for a in range(indptr[i], indptr[i + 1]):
+                    w = indices[a]
+                    v = data[a]
+                    for b in range(tile_ptr[w, t], tile_ptr[w, t + 1]):
+                        acc[q, t_indices[b] - r0] += v * t_data[b]
+            for q in range(nq):
+                for j in range(r0, r1):
+                    key = sq[j] - 2.0 * acc[q, j - r0]
+                    acc[q, j - r0] = 0.0
+                    if key < worst[q]:  # insert, keeping the row sorted; ties keep lower j
+                        s = k - 1
+                        while s > 0 and best_key[q, s - 1] > key:
+                            best_key[q, s] = best_key[q, s - 1]
+                            best_ind[q, s] = best_ind[q, s - 1]
+                            s -= 1
+                        best_key[q, s] = key
+                        best_ind[q, s] = j
+                        worst[q] = best_key[q, k - 1]
+        for q in range(nq):
+            for s in range(k):
+                out_ind[q0 + q, s] = best_ind[q, s]
+                out_d2[q0 + q, s] = max(best_key[q, s] + sq[q0 + q], 0.0)
+
+    @njit(cache=True, nogil=True)
+    def _sparse_topk_range(
+        indptr, indices, data, t_indices, t_data, tile_ptr, sq, k, start, stop, out_ind, out_d2
+    ):  # pragma: no cover - compiled
+        for q0 in range(start, stop, _QUERY_BLOCK):
+            _sparse_topk_block(
+                indptr,
+                indices,
+                data,
+                t_indices,
+                t_data,
+                tile_ptr,
+                sq,
+                k,
+                q0,
+                min(stop, q0 + _QUERY_BLOCK),
+                out_ind,
+                out_d2,
+            )
+
+
+def _sparse_exact_knn(X: sp.csr_matrix, k: int, n_jobs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact k nearest rows (each row included) of CSR ``X`` by an inverted-index scan.
+
+    O(sum over words of df_w^2) multiply-adds, the products scikit-learn's sparse brute
+    force forms too, but into a dense accumulator instead of a sparse n x n result.
+
+    Returns
+    -------
+    ind : ndarray of int, shape (n, k)
+    d2 : ndarray of float64, shape (n, k)
+        Squared Euclidean distances, ascending per row.
+    """
+    X = sp.csr_matrix(X, dtype=np.float64)
+    X.sum_duplicates()
+    X.sort_indices()
+    n, n_words = X.shape
+    T = X.T.tocsr()  # the inverted index: row w lists the rows holding word w, in order
+    T.sort_indices()
+    n_tiles = -(-n // _TILE_ROWS)
+    # tile_ptr[w, t]: first posting of word w in tile t (postings are sorted by row)
+    word = np.repeat(np.arange(n_words), np.diff(T.indptr))
+    counts = np.zeros((n_words, n_tiles + 1), dtype=np.int64)
+    np.add.at(counts, (word, T.indices // _TILE_ROWS + 1), 1)
+    tile_ptr = T.indptr[:-1, None].astype(np.int64) + np.cumsum(counts, axis=1)
+    sq = np.asarray(X.multiply(X).sum(1), dtype=np.float64).ravel()
+    ind = np.empty((n, k), dtype=np.int64)
+    d2 = np.empty((n, k))
+    args = (X.indptr, X.indices, X.data, T.indices, T.data, tile_ptr, sq, k)
+    n_jobs = max(1, min(n_jobs, -(-n // _QUERY_BLOCK)))
+    if n_jobs == 1:
+        _sparse_topk_range(*args, 0, n, ind, d2)
+    else:
+        # the kernel releases the GIL: threads share X and its index, each its accumulators
+        from concurrent.futures import ThreadPoolExecutor
+
+        step = _QUERY_BLOCK * max(1, -(-n // (8 * n_jobs * _QUERY_BLOCK)))
+        starts = range(0, n, step)
+        with ThreadPoolExecutor(n_jobs) as pool:
+            list(
+                pool.map(lambda s: _sparse_topk_range(*args, s, min(n, s + step), ind, d2), starts)
+            )
+    return ind, d2
+
+
 def _nn_descent(X, k: int, random_state, n_jobs: int) -> np.ndarray:
     try:
         from pynndescent import NNDescent
@@ -125,20 +258,51 @@ def _nn_descent(X, k: int, random_state, n_jobs: int) -> np.ndarray:
     return ind.astype(np.intp)
 
 
+def sparse_exact_cost(X) -> float:
+    """Multiply-adds per row of the exact sparse k-NN search of CSR ``X``.
+
+    ``(sum over columns of nnz_c^2) / n + n``: the products of every row with the rows
+    sharing a column (summed over the inverted index), plus one pass over the ``n``
+    accumulated scores per row.  Deterministic and O(nnz) to evaluate.
+    """
+    X = sp.csr_matrix(X)
+    n = max(1, X.shape[0])
+    df = np.bincount(X.indices, minlength=X.shape[1]).astype(np.float64)
+    return float(df @ df) / n + n
+
+
 def resolve_knn_algorithm(
-    algorithm: str, n_samples: int, n_features: int, *, sparse: bool = False
+    algorithm: str,
+    n_samples: int,
+    n_features: int,
+    *,
+    sparse: bool = False,
+    exact_cost: float | None = None,
 ) -> str:
     """The search that ``algorithm`` means for data of this size (``"auto"`` resolved).
 
     Returns ``algorithm`` itself unless it is ``"auto"``, which gives ``"nn_descent"`` or
-    ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES` and
-    :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
+    ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES`,
+    :data:`SPARSE_EXACT_MAX_COST` and :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
+
+    Parameters
+    ----------
+    algorithm : str
+    n_samples, n_features : int
+    sparse : bool, default=False
+        Sparse (CSR) input.
+    exact_cost : float or None, default=None
+        For sparse input, :func:`sparse_exact_cost` of the data: with numba installed the
+        exact inverted-index search is kept while it is below ``SPARSE_EXACT_MAX_COST``.
+        ``None`` falls back to the size rule ``NN_DESCENT_MIN_SAMPLES_SPARSE``.
     """
     if algorithm != "auto":
         return algorithm
     if not _have_pynndescent():
         return "exact"
     if sparse:
+        if exact_cost is not None and HAVE_NUMBA:
+            return "exact" if exact_cost <= SPARSE_EXACT_MAX_COST else "nn_descent"
         return "nn_descent" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
     if n_samples >= NN_DESCENT_MIN_SAMPLES and n_features >= NN_DESCENT_MIN_FEATURES:
         return "nn_descent"
@@ -203,10 +367,16 @@ def knn_graph(
     if k < 1:
         return sp.csr_matrix((n, n))
     sparse = sp.issparse(X)
-    algorithm = resolve_knn_algorithm(algorithm, n, X.shape[1], sparse=sparse)
+    cost = sparse_exact_cost(X) if sparse and algorithm == "auto" else None
+    algorithm = resolve_knn_algorithm(algorithm, n, X.shape[1], sparse=sparse, exact_cost=cost)
     dist = None  # exact searches return float64 distances; NN-descent's are recomputed
+    sq_dist = None
     if algorithm == "nn_descent" and n > 4 * (k + 1):
         ind = _nn_descent(X, k + 1, random_state, workers)
+    elif sparse and HAVE_NUMBA and algorithm in ("exact", "nn_descent"):
+        # inverted-index scan: the same products as scikit-learn's sparse brute force,
+        # into a dense accumulator (6x less CPU at 2e4 tf-idf rows: 2.4 s against 14.3 s)
+        ind, sq_dist = _sparse_exact_knn(X, k + 1, workers)
     elif algorithm in ("exact", "nn_descent") and not sparse and X.shape[1] <= 16:
         # scipy's cKDTree measured 3x faster than scikit-learn's default search for 100k
         # points in 10-D (7.4 s against 22.3 s on a 2-core machine).
@@ -228,7 +398,12 @@ def knn_graph(
     if weights == "connectivity":
         w = np.ones(rows.size)  # no edge lengths needed (NN-descent's cost 0.4 s at 10^5)
     else:
-        d2 = _pair_sq_distances(X, rows, cols) if dist is None else dist.ravel()[keep] ** 2
+        if sq_dist is not None:
+            d2 = sq_dist.ravel()[keep]
+        elif dist is not None:
+            d2 = dist.ravel()[keep] ** 2
+        else:
+            d2 = _pair_sq_distances(X, rows, cols)
         w = _weights(d2, weights, gamma)
     W = sp.csr_matrix((w, (rows, cols)), shape=(n, n))
     return W.maximum(W.T).tocsr()
