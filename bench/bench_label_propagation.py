@@ -57,6 +57,7 @@ def run_one(kind: str, n: int, repeats: int) -> dict:
         knn_graph,
         make_propagation_workload,
         resolve_knn_algorithm,
+        sparse_exact_cost,
     )
 
     warnings.simplefilter("ignore", ConvergenceWarning)  # scikit-learn stops at max_iter
@@ -64,7 +65,10 @@ def run_one(kind: str, n: int, repeats: int) -> dict:
     unl = y_part == -1
     Xw, _, yw = make_propagation_workload(kind, 2000, random_state=1)
     LabelPropagation(n_neighbors=10).fit(Xw, yw)  # warm-up: caches, imports
-    if resolve_knn_algorithm("auto", n, X.shape[1], sparse=kind == "text") != "exact":
+    sparse = not isinstance(X, np.ndarray)
+    cost = sparse_exact_cost(X) if sparse else None
+    search = resolve_knn_algorithm("auto", n, X.shape[1], sparse=sparse, exact_cost=cost)
+    if search != "exact":
         knn_graph(Xw, 10, algorithm="nn_descent")  # NN-descent's numba compilation
     SkLabelPropagation(kernel="knn", n_neighbors=10).fit(Xw, yw)
 
@@ -88,10 +92,10 @@ def run_one(kind: str, n: int, repeats: int) -> dict:
         "kind": kind,
         "n": n,
         "n_features": int(X.shape[1]),
-        "sparse": bool(not isinstance(X, np.ndarray)),
+        "sparse": sparse,
         "n_labelled": int((~unl).sum()),
         "repeats": repeats,
-        "npml_search": resolve_knn_algorithm("auto", n, X.shape[1], sparse=kind == "text"),
+        "npml_search": search,
         "npml_graph_s": g_wall,
         "npml_graph_cpu_s": g_cpu,
         "npml_n_iter": n_iter["npml"],

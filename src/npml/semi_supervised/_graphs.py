@@ -1,11 +1,12 @@
 """Affinity graphs for graph-based semi-supervised learning, built sparse.
 
 * ``knn_graph``: symmetric k-nearest-neighbour graph without self-loops, O(n k) memory.
-  Exact neighbours come from scipy's ``cKDTree`` (up to 16 features) or scikit-learn's
-  ``NearestNeighbors`` (blocked BLAS brute force in higher dimensions, and sparse input);
+  Exact neighbours come from scipy's ``cKDTree`` (up to 16 features), scikit-learn's
+  ``NearestNeighbors`` (blocked BLAS brute force in higher dimensions) or, for sparse rows,
+  a compiled inverted-index scan (numba; without it scikit-learn's sparse brute force);
   approximate ones, for 10^5-10^6 points, from NN-descent (``pynndescent``, extra ``fast``).
   ``algorithm="auto"`` picks NN-descent where it was measured faster (see
-  :data:`NN_DESCENT_MIN_SAMPLES`).
+  :data:`NN_DESCENT_MIN_SAMPLES` and :data:`SPARSE_EXACT_MAX_COST`).
 * ``epsilon_graph``: all pairs closer than ``radius``.
 * ``rbf_graph``: the dense Gaussian affinity (8 n^2 bytes: for small data only).
 * ``affinity_matrix``: the ``kernel="knn" | "rbf" | callable`` switch shared by the
@@ -334,12 +335,14 @@ def knn_graph(
         RBF width (> 0); ``None`` uses 1 / median squared edge length.
     algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
         ``"auto"``: NN-descent (approximate) from ``NN_DESCENT_MIN_SAMPLES`` = 30,000 points
-        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features, and from
-        ``NN_DESCENT_MIN_SAMPLES_SPARSE`` = 10,000 sparse rows, where it was measured faster
-        than exact search; otherwise exact search:
-        scipy's ``cKDTree`` up to 16 dense features, else scikit-learn's
-        ``NearestNeighbors`` (blocked BLAS brute force).  ``"kd_tree"``, ``"ball_tree"``
-        and ``"brute"`` are passed to ``NearestNeighbors``.  ``"nn_descent"``: approximate
+        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features, and for sparse rows whose
+        exact search would cost more than ``SPARSE_EXACT_MAX_COST`` multiply-adds per row
+        (:func:`sparse_exact_cost`; without numba: from ``NN_DESCENT_MIN_SAMPLES_SPARSE``
+        = 10,000 rows), where it was measured faster than exact search; otherwise exact
+        search: scipy's ``cKDTree`` up to 16 dense features, the inverted-index scan for
+        sparse rows (with numba), else scikit-learn's ``NearestNeighbors`` (blocked BLAS
+        brute force).  ``"kd_tree"``, ``"ball_tree"`` and ``"brute"`` are passed to
+        ``NearestNeighbors``.  ``"nn_descent"``: approximate
         neighbours by NN-descent (``pynndescent``), 4x faster than ``cKDTree`` at 10^5
         points in 10-D with 97% of the exact neighbours found
         (``bench/bench_label_propagation.py``); inputs of at most ``4 (n_neighbors + 1)``

@@ -19,9 +19,9 @@ index the labelled and unlabelled points; Y_L holds one-hot labels.  Algorithm 2
 
 npml solves each closed form (``method="closed-form"``, default) as one symmetric positive
 definite system per graph component that holds several classes (see
-``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG, or runs Algorithm 2
-(``method="iterative"``); tests check that each iteration
-converges to the closed form stated above.  Points in a connected component without any
+``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``), or
+runs Algorithm 2 (``method="iterative"``); tests check that each iteration converges to the
+closed form stated above.  Points in a connected component without any
 labelled point are reported as unknown: -1 in ``transduction_`` and an all-zero row of
 ``label_distributions_``, never silently class 0.
 """
@@ -183,7 +183,8 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
     knn_algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
         Neighbour search of ``kernel="knn"`` (see :func:`knn_graph`): ``"auto"`` is exact
         below 30,000 points or 6 features and NN-descent (approximate, the measured faster
-        choice) above.
+        choice) above; sparse rows are searched exactly up to a measured cost per row
+        (:func:`sparse_exact_cost`), by NN-descent above.
     random_state : int, RandomState instance or None, default=None
         Seed of NN-descent; unused by the exact searches.
     gamma : float, default=20.0
