@@ -131,76 +131,47 @@ def _have_pynndescent() -> bool:
     return True
 
 
-#: Rows per tile of the exact sparse search: a tile's slice of the inverted index and the
-#: accumulators of a block of queries stay in cache while the block scans it.
-_TILE_ROWS = 4096
-_QUERY_BLOCK = 32
-
 if HAVE_NUMBA:
 
     @njit(cache=True, nogil=True)
-    def _sparse_topk_block(
-        indptr, indices, data, t_indices, t_data, tile_ptr, sq, k, q0, q1, out_ind, out_d2
+    def _sparse_topk_rows(
+        indptr, indices, data, t_indptr, t_indices, t_data, sq, k, start, stop, out_ind, out_d2
     ):  # pragma: no cover - compiled
-        # Exact k nearest rows of the queries q0..q1.  The dot products with the rows of one
-        # tile are accumulated word by word over the tile's slice of the inverted index
-        # (tile_ptr[w, t]..tile_ptr[w, t + 1] in t_indices / t_data: the rows of tile t
-        # holding word w), shared by the whole block of queries while it is in cache; then
-        # one pass over each query's accumulator keeps the k smallest ||x_j||^2 - 2 x_i.x_j.
+        # Exact k nearest rows of rows start..stop: the dot products of a row with every row
+        # are accumulated word by word over the inverted index (X^T in CSR: each word's rows
+        # in increasing order, so the accumulator is swept in address order), then one pass
+        # over the accumulator keeps the k smallest ||x_j||^2 - 2 x_i.x_j and resets it.
+        # (A version tiled over rows, sharing each tile of the index among 32 queries, was
+        # measured no faster: 21.8 s against 20.7 s at 5e4 tf-idf rows.)
         n = sq.size
-        n_tiles = tile_ptr.shape[1] - 1
-        nq = q1 - q0
-        acc = np.zeros((nq, _TILE_ROWS))
-        best_key = np.full((nq, k), np.inf)
-        best_ind = np.full((nq, k), -1, dtype=np.int64)
-        worst = np.full(nq, np.inf)
-        for t in range(n_tiles):
-            r0 = t * _TILE_ROWS
-            r1 = min(n, r0 + _TILE_ROWS)
-            for q in range(nq):
-                i = q0 + q
-                for a in range(indptr[i], indptr[i + 1]):
-                    w = indices[a]
-                    v = data[a]
-                    for b in range(tile_ptr[w, t], tile_ptr[w, t + 1]):
-                        acc[q, t_indices[b] - r0] += v * t_data[b]
-            for q in range(nq):
-                for j in range(r0, r1):
-                    key = sq[j] - 2.0 * acc[q, j - r0]
-                    acc[q, j - r0] = 0.0
-                    if key < worst[q]:  # insert, keeping the row sorted; ties keep lower j
-                        s = k - 1
-                        while s > 0 and best_key[q, s - 1] > key:
-                            best_key[q, s] = best_key[q, s - 1]
-                            best_ind[q, s] = best_ind[q, s - 1]
-                            s -= 1
-                        best_key[q, s] = key
-                        best_ind[q, s] = j
-                        worst[q] = best_key[q, k - 1]
-        for q in range(nq):
-            for s in range(k):
-                out_ind[q0 + q, s] = best_ind[q, s]
-                out_d2[q0 + q, s] = max(best_key[q, s] + sq[q0 + q], 0.0)
-
-    @njit(cache=True, nogil=True)
-    def _sparse_topk_range(
-        indptr, indices, data, t_indices, t_data, tile_ptr, sq, k, start, stop, out_ind, out_d2
-    ):  # pragma: no cover - compiled
-        for q0 in range(start, stop, _QUERY_BLOCK):
-            _sparse_topk_block(
-                indptr,
-                indices,
-                data,
-                t_indices,
-                t_data,
-                tile_ptr,
-                sq,
-                k,
-                q0,
-                min(stop, q0 + _QUERY_BLOCK),
-                out_ind,
-                out_d2,
-            )
+        acc = np.zeros(n)
+        best_key = np.empty(k)
+        best_ind = np.empty(k, dtype=np.int64)
+        for i in range(start, stop):
+            for a in range(indptr[i], indptr[i + 1]):
+                w = indices[a]
+                v = data[a]
+                for b in range(t_indptr[w], t_indptr[w + 1]):
+                    acc[t_indices[b]] += v * t_data[b]
+            for t in range(k):
+                best_key[t] = np.inf
+                best_ind[t] = -1
+            worst = np.inf
+            for j in range(n):
+                key = sq[j] - 2.0 * acc[j]
+                acc[j] = 0.0
+                if key < worst:  # insert, keeping best_key sorted; ties keep the lower j
+                    t = k - 1
+                    while t > 0 and best_key[t - 1] > key:
+                        best_key[t] = best_key[t - 1]
+                        best_ind[t] = best_ind[t - 1]
+                        t -= 1
+                    best_key[t] = key
+                    best_ind[t] = j
+                    worst = best_key[k - 1]
+            for t in range(k):
+                out_ind[i, t] = best_ind[t]
+                out_d2[i, t] = max(best_key[t] + sq[i], 0.0)
 
 
 def _sparse_exact_knn(X: sp.csr_matrix, k: int, n_jobs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -217,32 +188,27 @@ def _sparse_exact_knn(X: sp.csr_matrix, k: int, n_jobs: int) -> tuple[np.ndarray
     """
     X = sp.csr_matrix(X, dtype=np.float64)
     X.sum_duplicates()
-    X.sort_indices()
-    n, n_words = X.shape
+    n = X.shape[0]
     T = X.T.tocsr()  # the inverted index: row w lists the rows holding word w, in order
     T.sort_indices()
-    n_tiles = -(-n // _TILE_ROWS)
-    # tile_ptr[w, t]: first posting of word w in tile t (postings are sorted by row)
-    word = np.repeat(np.arange(n_words), np.diff(T.indptr))
-    counts = np.zeros((n_words, n_tiles + 1), dtype=np.int64)
-    np.add.at(counts, (word, T.indices // _TILE_ROWS + 1), 1)
-    tile_ptr = T.indptr[:-1, None].astype(np.int64) + np.cumsum(counts, axis=1)
     sq = np.asarray(X.multiply(X).sum(1), dtype=np.float64).ravel()
     ind = np.empty((n, k), dtype=np.int64)
     d2 = np.empty((n, k))
-    args = (X.indptr, X.indices, X.data, T.indices, T.data, tile_ptr, sq, k)
-    n_jobs = max(1, min(n_jobs, -(-n // _QUERY_BLOCK)))
+    args = (X.indptr, X.indices, X.data, T.indptr, T.indices, T.data, sq, k)
+    n_jobs = max(1, min(n_jobs, n))
     if n_jobs == 1:
-        _sparse_topk_range(*args, 0, n, ind, d2)
+        _sparse_topk_rows(*args, 0, n, ind, d2)
     else:
-        # the kernel releases the GIL: threads share X and its index, each its accumulators
+        # the kernel releases the GIL: threads share X and its index, each its accumulator
         from concurrent.futures import ThreadPoolExecutor
 
-        step = _QUERY_BLOCK * max(1, -(-n // (8 * n_jobs * _QUERY_BLOCK)))
-        starts = range(0, n, step)
+        bounds = np.linspace(0, n, 8 * n_jobs + 1).astype(np.int64)
         with ThreadPoolExecutor(n_jobs) as pool:
             list(
-                pool.map(lambda s: _sparse_topk_range(*args, s, min(n, s + step), ind, d2), starts)
+                pool.map(
+                    lambda s: _sparse_topk_rows(*args, bounds[s], bounds[s + 1], ind, d2),
+                    range(bounds.size - 1),
+                )
             )
     return ind, d2
 
