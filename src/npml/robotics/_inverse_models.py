@@ -22,6 +22,7 @@ and joint coordinate scaled to unit variance on the training data).
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -30,15 +31,62 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin, clone
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, WhiteKernel
 from sklearn.svm import OneClassSVM
 from sklearn.utils._available_if import available_if
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..gaussian_process import predict_gradient
+from ..gaussian_process import (
+    check_supported_kernel,
+    kernel_derivatives,
+    kernel_expansion,
+    predict_gradient,
+)
+from ..utils import check_array_arg, check_same_length
 
 __all__ = ["ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"]
+
+
+#: Largest magnitude accepted in training data: squares and variances must not overflow.
+_MAX_ABS = 1e150
+
+
+def _check_magnitude(A: np.ndarray, name: str) -> None:
+    big = float(np.max(np.abs(A))) if A.size else 0.0
+    if big > _MAX_ABS:
+        raise ValueError(
+            f"{name} has entries of magnitude {big:.3g}, above {_MAX_ABS:.0e}, where the "
+            "variances and kernels would overflow; rescale the data (positions in metres, "
+            "joint angles in radians)."
+        )
+
+
+@contextmanager
+def _atomic(model):
+    """Restore the model's state if the block raises (a failed fit changes nothing)."""
+    saved = dict(model.__dict__)
+    try:
+        yield
+    except BaseException:
+        model.__dict__.clear()
+        model.__dict__.update(saved)
+        raise
+
+
+def _vector(value, name: str) -> np.ndarray:
+    """One row as a flat float vector (a (1, d) row is accepted), with cheap checks only:
+    the control loop calls this once per tick."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers; got {value!r:.60}.") from None
+    if v.ndim > 2 or (v.ndim == 2 and v.shape[0] != 1):
+        raise ValueError(f"{name} must be one row of shape (d,) or (1, d); got {v.shape}.")
+    v = v.reshape(-1)
+    if v.size and float(np.max(np.abs(v))) > _MAX_ABS:  # NaN: callers check finiteness
+        raise ValueError(f"{name} has entries above {_MAX_ABS:.0e} in magnitude; rescale the data.")
+    return v
 
 
 def _scale(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,17 +131,29 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         self
         """
-        self._validate_params()
-        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
-        self._y_1d = y.ndim == 1
-        Q = y.reshape(y.shape[0], -1).astype(float)
-        self.n_joints_ = Q.shape[1]
-        self.x_mean_, self.x_scale_ = _scale(X)
-        self.q_mean_, self.q_scale_ = _scale(Q)
-        self.bounds_ = self._check_bounds(Q)
-        self._fit_energy(X, Q)
-        self.X_train_, self.Q_train_ = X, Q
+        with _atomic(self):
+            self._validate_params()
+            X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
+            _check_magnitude(X, "X")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
+            self._y_1d = y.ndim == 1
+            Q = y.reshape(y.shape[0], -1).astype(float)
+            self.n_joints_ = Q.shape[1]
+            self.x_mean_, self.x_scale_ = _scale(X)
+            self.q_mean_, self.q_scale_ = _scale(Q)
+            self.bounds_ = self._check_bounds(Q)
+            self._fit_energy(X, Q)
+            self._check_fitted_energy()
+            self.X_train_, self.Q_train_ = X, Q
         return self
+
+    def _check_fitted_energy(self) -> None:
+        weights = getattr(self, "weights_", None)
+        if weights is not None and not np.all(np.isfinite(weights)):
+            raise ValueError(
+                "the fitted energy has non-finite weights (numerical breakdown); the model is "
+                "unchanged. Rescale the data or change the kernel width."
+            )
 
     def _check_bounds(self, Q: np.ndarray) -> np.ndarray | None:
         if self.joint_bounds is None:
@@ -119,17 +179,22 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         E : ndarray of shape (n,)
         """
-        check_is_fitted(self)
-        X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         return np.array([self._energy_grad(x, v)[0] for x, v in zip(X, V, strict=True)])
 
-    def energy_gradient(self, X, Q) -> np.ndarray:
-        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+    def _check_pairs(self, X, Q) -> tuple[np.ndarray, np.ndarray]:
+        """Validated positions ``X`` (n, d) and postures ``Q`` (n, n_joints), row-paired."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        Q = check_array_arg(Q, "Q", shape=(None, self.n_joints_), max_abs=_MAX_ABS)
+        _check_magnitude(X, "X")
+        check_same_length(X=X, Q=Q)
+        return X, Q
+
+    def energy_gradient(self, X, Q) -> np.ndarray:
+        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         G = np.array([self._energy_grad(x, v)[1] for x, v in zip(X, V, strict=True)])
         return G / self.q_scale_
@@ -152,6 +217,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             starts = self._nearest_postures(X)
@@ -177,6 +243,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             start = self._nearest_postures(X[:1])[0]
@@ -186,20 +253,55 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             q = out[i] = self._search(x, q)
         return out.ravel() if self._y_1d else out
 
+    def solve(self, x, q_start, *, max_iter: int | None = None) -> np.ndarray:
+        """One target from one posture: ``argmin_q E(x, q)`` searched from ``q_start``.
+
+        The control loop's hot path (one call per control tick): the same search as
+        :meth:`predict_trajectory`, with only cheap checks.
+
+        Parameters
+        ----------
+        x : array-like of shape (n_task_dims,)
+            Target position.
+        q_start : array-like of shape (n_joints,)
+            The current posture (or the previous joint target).
+        max_iter : int or None, default=None
+            Iterations of the search; ``None`` uses ``max_search_iter``.
+
+        Returns
+        -------
+        q : ndarray of shape (n_joints,)
+        """
+        check_is_fitted(self)
+        x = _vector(x, "x")
+        q = _vector(q_start, "q_start")
+        if x.size != self.n_features_in_ or not np.all(np.isfinite(x)):
+            raise ValueError(
+                f"x must hold {self.n_features_in_} finite task coordinates; got shape "
+                f"{np.shape(x)}."
+            )
+        if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"q_start must hold {self.n_joints_} finite joint angles; got shape {q.shape}."
+            )
+        if max_iter is not None and (not isinstance(max_iter, Integral) or max_iter < 1):
+            raise ValueError(f"max_iter must be a positive integer or None; got {max_iter!r}.")
+        return self._search(x, q, max_iter)
+
     def _nearest_postures(self, X: np.ndarray) -> np.ndarray:
         """The training posture whose position is closest to each row of X."""
         d2 = (X**2).sum(1)[:, None] - 2 * X @ self.X_train_.T + (self.X_train_**2).sum(1)[None, :]
         return self.Q_train_[np.argmin(d2, axis=1)]
 
     def _check_start(self, q_start) -> np.ndarray:
-        q = np.asarray(q_start, dtype=float).ravel()
+        q = _vector(q_start, "q_start")
         if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
             raise ValueError(
                 f"q_start must hold {self.n_joints_} finite joint angles; got {q_start!r}."
             )
         return q
 
-    def _search(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def _search(self, x: np.ndarray, q: np.ndarray, max_iter: int | None = None) -> np.ndarray:
         """argmin_q E(x, q) by L-BFGS-B from q (within the joint bounds)."""
         bounds = None
         if self.bounds_ is not None:
@@ -213,7 +315,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             jac=True,
             method="L-BFGS-B",
             bounds=bounds,
-            options={"maxiter": self.max_search_iter},
+            options={"maxiter": self.max_search_iter if max_iter is None else max_iter},
         )
         return self.q_mean_ + self.q_scale_ * res.x
 
@@ -339,6 +441,22 @@ class StructuredOutputGPIK(_JointDataIK):
         return self._rbf_energy_grad(x, v, 1.0 / self.length_scale**2)
 
 
+def _rbf_parameters(kernel) -> tuple[float, np.ndarray] | None:
+    """(amplitude, length scales) of ``RBF``, ``c * RBF`` or ``RBF * c``; else None."""
+    amp, k = 1.0, kernel
+    if isinstance(k, Product):
+        a, b = k.k1, k.k2
+        if isinstance(a, ConstantKernel) and isinstance(b, RBF):
+            amp, k = float(a.constant_value), b
+        elif isinstance(b, ConstantKernel) and isinstance(a, RBF):
+            amp, k = float(b.constant_value), a
+        else:
+            return None
+    if not isinstance(k, RBF):
+        return None
+    return amp, np.atleast_1d(np.asarray(k.length_scale, dtype=float))
+
+
 def _default_forward_gp(n_joints: int) -> GaussianProcessRegressor:
     kernel = ConstantKernel(0.1, (1e-4, 1e2)) * RBF(np.ones(n_joints), (1e-2, 1e2)) + WhiteKernel(
         1e-6, (1e-8, 1e-2)
@@ -367,7 +485,9 @@ class ForwardModelIK(_EnergyIK):
 
     Attributes
     ----------
-    forward_model_ : fitted regressor of X on y
+    forward_model_ : fitted regressor of ``X - x_mean_`` on y
+        The forward model learns positions relative to the (first) training batch's mean
+        ``x_mean_``, so that a zero-mean GP prior suits any workspace.
     n_features_in_, n_joints_ : int
     """
 
@@ -384,7 +504,8 @@ class ForwardModelIK(_EnergyIK):
 
     def _fit_energy(self, X, Q):
         base = self.regressor if self.regressor is not None else _default_forward_gp(Q.shape[1])
-        self.forward_model_ = clone(base).fit(Q, X)
+        self.forward_model_ = clone(base).fit(Q, X - self.x_mean_)
+        self._refresh_expansion()
 
     def _has_online_regressor(self):
         return hasattr(self.regressor, "partial_fit")
@@ -402,35 +523,101 @@ class ForwardModelIK(_EnergyIK):
         -------
         self
         """
-        first = not hasattr(self, "forward_model_")
-        if first:
-            self._validate_params()
-        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
-        Q = y.reshape(y.shape[0], -1).astype(float)
-        if first:
-            model = clone(self.regressor).partial_fit(Q, X)
-            self._y_1d = y.ndim == 1
-            self.n_joints_ = Q.shape[1]
-            # a fixed scaling (the first batch's) keeps earlier searches comparable
-            self.x_mean_, self.x_scale_ = _scale(X)
-            self.q_mean_, self.q_scale_ = _scale(Q)
-            self.bounds_ = self._check_bounds(Q)
-            self.forward_model_ = model
+        with _atomic(self):
+            first = not hasattr(self, "forward_model_")
+            if first:
+                self._validate_params()
+            X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
+            _check_magnitude(X, "X")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
+            Q = y.reshape(y.shape[0], -1).astype(float)
+            if first:
+                # a fixed scaling and offset (the first batch's) keep searches comparable
+                self.x_mean_, self.x_scale_ = _scale(X)
+                self.q_mean_, self.q_scale_ = _scale(Q)
+                model = clone(self.regressor).partial_fit(Q, X - self.x_mean_)
+                self._y_1d = y.ndim == 1
+                self.n_joints_ = Q.shape[1]
+                self.bounds_ = self._check_bounds(Q)
+                self.forward_model_ = model
+                self.X_train_, self.Q_train_ = X, Q
+                self._refresh_expansion()
+                return self
+            if Q.shape[1] != self.n_joints_:
+                raise ValueError(
+                    f"y has {Q.shape[1]} joints; the model was fitted with {self.n_joints_}."
+                )
+            self.forward_model_.partial_fit(Q, X - self.x_mean_)  # atomic itself
+            # the default start of predict searches the latest batch only (O(1) per update)
             self.X_train_, self.Q_train_ = X, Q
-            return self
-        if Q.shape[1] != self.n_joints_:
-            raise ValueError(
-                f"y has {Q.shape[1]} joints; the model was fitted with {self.n_joints_}."
-            )
-        self.forward_model_.partial_fit(Q, X)  # atomic: a failure leaves the model unchanged
-        # the default start of predict searches the latest batch only (O(1) per update)
-        self.X_train_, self.Q_train_ = X, Q
+            self._refresh_expansion()
         return self
+
+    def _refresh_expansion(self) -> None:
+        # The forward model's mean as a kernel expansion, read whenever the model changes
+        # (fit, partial_fit): one kernel evaluation then gives f(q) and df/dq.
+        self._expansion = None
+        self._rbf = None
+        try:
+            expansion = kernel_expansion(self.forward_model_)
+            check_supported_kernel(expansion[0])
+        except (TypeError, ValueError):
+            return
+        self._expansion = expansion
+        kernel, centres, w, scale, offset, _ = expansion
+        rbf = _rbf_parameters(kernel)
+        if rbf is not None:
+            # the loop's hot path: the (amplitude * RBF) expansion in closed form, with the
+            # output scale folded into the weights
+            amp, ls = rbf
+            self._rbf = (centres / ls, ls, amp * w * scale, self.x_mean_ + offset)
+
+    def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The forward model's mean ``f(q)`` and its Jacobian ``df/dq`` at one posture.
+
+        What a local inversion of the energy (for example
+        :class:`npml.sim.DampedLeastSquaresIK`) needs; exact derivatives of the GP mean.
+
+        Parameters
+        ----------
+        q : array-like of shape (n_joints,)
+
+        Returns
+        -------
+        x : ndarray of shape (n_task_dims,)
+        J : ndarray of shape (n_task_dims, n_joints)
+        """
+        check_is_fitted(self)
+        q = _vector(q, "q")
+        if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"q must hold {self.n_joints_} finite joint angles; got shape {np.shape(q)}."
+            )
+        return self._forward(q[None, :])
+
+    def _forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean (n_task,) and Jacobian (n_task, n_joints) at one posture of shape (1, n)."""
+        rbf = getattr(self, "_rbf", None)
+        if rbf is not None:
+            C, ls, W, base = rbf
+            D = q[0] / ls - C  # (m, n) scaled differences
+            k = np.exp(-0.5 * np.einsum("ij,ij->i", D, D))  # (m,)
+            kw = k[:, None] * W  # (m, n_task)
+            # d k / d q = -k (q - c) / ls^2
+            return base + kw.sum(0), -(kw.T @ D) / ls
+        expansion = getattr(self, "_expansion", None)
+        if expansion is not None:
+            kernel, centres, w, scale, offset, _ = expansion
+            K, G, _ = kernel_derivatives(kernel, q, centres, order=1)
+            f = self.x_mean_ + scale * (K[0] @ w) + offset  # (n_task,)
+            J = scale[:, None] * (w.T @ G[0])  # (n_task, n_joints)
+            return f, J
+        f = self.x_mean_ + self.forward_model_.predict(q).reshape(-1)
+        g = predict_gradient(self.forward_model_, q)[0]  # (n_joints,) or (n_joints, n_task)
+        return f, g.reshape(g.shape[0], -1).T
 
     def _energy_grad(self, x, v):
         q = (self.q_mean_ + self.q_scale_ * v)[None, :]
-        f = self.forward_model_.predict(q).reshape(-1)
-        g = predict_gradient(self.forward_model_, q)[0]  # (n_joints,) or (n_joints, n_task)
-        J = g.reshape(g.shape[0], -1).T  # (n_task, n_joints)
+        f, J = self._forward(q)
         r = x - f
         return float(r @ r), -2.0 * (J.T @ r) * self.q_scale_

@@ -8,7 +8,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+
 __all__ = ["BarrettWAM", "DHArm", "dh_transform"]
+
+
+def _dh(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndarray:
+    # unchecked kernel of dh_transform (link_transforms validates q once per call)
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    T = np.zeros((theta.shape[0], 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, d
+    T[:, 3, 3] = 1.0
+    return T
 
 
 def dh_transform(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndarray:
@@ -23,14 +37,11 @@ def dh_transform(theta: np.ndarray, alpha: float, a: float, d: float) -> np.ndar
     -------
     T : ndarray of shape (n, 4, 4)
     """
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    T = np.zeros((theta.shape[0], 4, 4))
-    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2], T[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = sa, ca, d
-    T[:, 3, 3] = 1.0
-    return T
+    theta = check_array_arg(theta, "theta", ndim=1)
+    alpha = check_scalar_arg(alpha, "alpha")
+    a = check_scalar_arg(a, "a")
+    d = check_scalar_arg(d, "d")
+    return _dh(theta, alpha, a, d)
 
 
 class DHArm:
@@ -56,30 +67,28 @@ class DHArm:
     """
 
     def __init__(self, dh, joint_limits, active_joints: int | None = None):
-        self.dh = np.asarray(dh, dtype=float)
-        self.all_joint_limits = np.asarray(joint_limits, dtype=float)
-        n_links = self.dh.shape[0]
-        if self.dh.ndim != 2 or self.dh.shape[1] != 3:
+        self.dh = check_array_arg(dh, "dh", ndim=2)
+        if self.dh.shape[1] != 3:
             raise ValueError(f"dh must have shape (n_links, 3); got {self.dh.shape}.")
-        if self.all_joint_limits.shape != (n_links, 2):
-            raise ValueError(
-                f"joint_limits must have shape ({n_links}, 2); got {self.all_joint_limits.shape}."
-            )
-        active = n_links if active_joints is None else int(active_joints)
-        if not 1 <= active <= n_links:
-            raise ValueError(f"active_joints must be in 1..{n_links}; got {active_joints}.")
+        n_links = self.dh.shape[0]
+        self.all_joint_limits = check_array_arg(joint_limits, "joint_limits", shape=(n_links, 2))
+        if not np.all(self.all_joint_limits[:, 0] <= self.all_joint_limits[:, 1]):
+            raise ValueError("joint_limits must have lower <= upper in every row.")
+        active = (
+            n_links
+            if active_joints is None
+            else check_int_arg(active_joints, "active_joints", low=1, high=n_links)
+        )
         self.n_links = n_links
         self.n_joints = active
         self.joint_limits = self.all_joint_limits[:active].copy()
 
     def _full(self, q) -> np.ndarray:
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        if q.ndim != 2 or q.shape[1] != self.n_joints:
+        q = np.atleast_2d(check_array_arg(q, "q", ndim=(1, 2)))
+        if q.shape[1] != self.n_joints:
             raise ValueError(
                 f"q must have {self.n_joints} joint angles per row; got shape {q.shape}."
             )
-        if not np.all(np.isfinite(q)):
-            raise ValueError("q contains NaN or infinity.")
         full = np.zeros((q.shape[0], self.n_links))
         full[:, : self.n_joints] = q
         return full
@@ -100,7 +109,7 @@ class DHArm:
         out = np.empty((q.shape[0], self.n_links, 4, 4))
         T = np.broadcast_to(np.eye(4), (q.shape[0], 4, 4))
         for j, (alpha, a, d) in enumerate(self.dh):
-            T = T @ dh_transform(q[:, j], alpha, a, d)
+            T = T @ _dh(q[:, j], alpha, a, d)
             out[:, j] = T
         return out
 
