@@ -1594,9 +1594,11 @@ def _specs() -> list[Spec]:
                 "n_samples": Int(100, low=1),
                 "n_features": Int(3, low=1),
                 "sparse": Fixed(False, "a flag"),
+                "exact_cost": Real(1e4, 0.0),
             },
         )
     )
+    add(Spec("semi_supervised.sparse_exact_cost", ss.sparse_exact_cost, {"X": Arr(Xs)}))
     add(
         Spec(
             "semi_supervised.LaplacianRLS.fit_targets",

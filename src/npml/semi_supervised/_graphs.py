@@ -231,8 +231,17 @@ def sparse_exact_cost(X) -> float:
     ``(sum over columns of nnz_c^2) / n + n``: the products of every row with the rows
     sharing a column (summed over the inverted index), plus one pass over the ``n``
     accumulated scores per row.  Deterministic and O(nnz) to evaluate.
+
+    Parameters
+    ----------
+    X : array-like or sparse matrix of shape (n_samples, n_features)
+        Finite values (a dense array counts its nonzero entries).
+
+    Returns
+    -------
+    cost : float
     """
-    X = sp.csr_matrix(X)
+    X = sp.csr_matrix(check_graph_input(X))
     n = max(1, X.shape[0])
     df = np.bincount(X.indices, minlength=X.shape[1]).astype(np.float64)
     return float(df @ df) / n + n
@@ -266,6 +275,8 @@ def resolve_knn_algorithm(
     algorithm = check_option(algorithm, "algorithm", (*KNN_ALGORITHMS, "exact"))
     n_samples = check_int_arg(n_samples, "n_samples", low=1)
     n_features = check_int_arg(n_features, "n_features", low=1)
+    if exact_cost is not None:
+        exact_cost = check_scalar_arg(exact_cost, "exact_cost", low=0.0)
     if algorithm != "auto":
         return algorithm
     if not _have_pynndescent():
