@@ -19,9 +19,9 @@ index the labelled and unlabelled points; Y_L holds one-hot labels.  Algorithm 2
 
 npml solves each closed form (``method="closed-form"``, default) as one symmetric positive
 definite system per graph component that holds several classes (see
-``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG, or runs Algorithm 2
-(``method="iterative"``); tests check that each iteration
-converges to the closed form stated above.  Points in a connected component without any
+``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``), or
+runs Algorithm 2 (``method="iterative"``); tests check that each iteration converges to the
+closed form stated above.  Points in a connected component without any
 labelled point are reported as unknown: -1 in ``transduction_`` and an all-zero row of
 ``label_distributions_``, never silently class 0.
 """
@@ -51,10 +51,12 @@ __all__ = ["LabelPropagation", "harmonic_solution"]
 
 #: Unlabelled points up to which the closed form uses a sparse LU factorisation.
 _DIRECT_MAX = 20_000
-#: Relative residual (per class column) at which conjugate gradients stop.  On 100k
-#: overlapping 10-D blobs every label equals the exact solve's from 1e-3 on; 1e-7 keeps the
-#: scores accurate to about 1e-7 (about 68 iterations there, 85 at 1e-9).
-_CG_RTOL = 1e-7
+#: Relative residual (per class column) at which conjugate gradients stop.  Measured at 10^5
+#: points, 1% labels, 10-NN graphs, against a solve to 1e-10: blobs, mixture, moons-10d and
+#: swiss roll give every label of the tight solve and label distributions within 2.3e-5
+#: (worst: swiss roll) at 1e-5, in 41 / 47 / 76 / 95 iterations (60 / 60 / 105 / 131 at
+#: 1e-7, with distributions within 3.4e-7); at 1e-4 one swiss-roll label in 10^5 flips.
+_CG_RTOL = 1e-5
 
 
 def harmonic_solution(
@@ -181,7 +183,8 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
     knn_algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
         Neighbour search of ``kernel="knn"`` (see :func:`knn_graph`): ``"auto"`` is exact
         below 30,000 points or 6 features and NN-descent (approximate, the measured faster
-        choice) above.
+        choice) above; sparse rows are searched exactly up to a measured cost per row
+        (:func:`sparse_exact_cost`), by NN-descent above.
     random_state : int, RandomState instance or None, default=None
         Seed of NN-descent; unused by the exact searches.
     gamma : float, default=20.0
