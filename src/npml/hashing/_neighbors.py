@@ -9,7 +9,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..utils._sklearn_compat import HasMethods, Interval, StrOptions
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions, validate_params
 from ._index import HammingIndex, check_n_jobs, jobs_from_deprecated
 from ._multi_index import HammingMultiIndex
 from ._scan import resolve_n_jobs
@@ -93,7 +93,7 @@ class HashingNearestNeighbors(BaseEstimator):
 
     def fit(self, X, y=None):
         """Encode and index ``X`` of shape (n_samples, n_features)."""
-        self._validate_params()
+        validate_params(self)
         n_jobs = self._n_jobs()
         X = validate_data(self, X, dtype=np.float64)
         enc = (

@@ -16,10 +16,10 @@ from sklearn.base import (
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, WhiteKernel
 from sklearn.gaussian_process.kernels import ConstantKernel as C
-from sklearn.utils._param_validation import HasMethods
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..utils import check_array_arg
+from ..utils._sklearn_compat import HasMethods, validate_params
 from ._hessian_trace import _model_trace
 from ._hessians import check_hessian_support, check_input_noise, power_of_two_scale
 
@@ -124,7 +124,7 @@ default=0.0
         -------
         self : HessianCorrectedRegressor
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
         y = check_array_arg(y, "y", ndim=(1, 2))  # scikit-learn passes string arrays through
         S = check_input_noise(self.input_noise, X.shape[1])

@@ -21,11 +21,11 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.gaussian_process.kernels import ConstantKernel as C
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..kernels import KernelExpansion, check_supported_kernel
 from ..utils import check_array_arg
+from ..utils._sklearn_compat import Interval, validate_params
 from ._hessians import power_of_two_scale
 from ._marginal_likelihood import (
     KernelGram,
@@ -199,7 +199,7 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         -------
         self : NIGPRegressor
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, y_numeric=True)
         y = check_array_arg(y, "y", ndim=1)  # scikit-learn passes string arrays through
         d = X.shape[1]

@@ -21,11 +21,11 @@ from sklearn.compose import TransformedTargetRegressor
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.pipeline import Pipeline
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..kernels import has_kernel_expansion
 from ..utils import check_array_arg, check_option, check_scalar_arg
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions, validate_params
 from ._hessian_corrected import default_gp
 from ._hessians import check_input_noise, power_of_two_scale
 
@@ -276,7 +276,7 @@ default=0.0
         -------
         self : SIMEXRegressor
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, y_numeric=True, multi_output=True)
         y = check_array_arg(y, "y", ndim=(1, 2))  # scikit-learn passes string arrays through
         if y.ndim == 2 and y.shape[1] == 1:

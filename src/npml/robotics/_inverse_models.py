@@ -33,8 +33,7 @@ from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin, clone
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, WhiteKernel
 from sklearn.svm import OneClassSVM
-from sklearn.utils._available_if import available_if
-from sklearn.utils._param_validation import Interval
+from sklearn.utils.metaestimators import available_if
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..gaussian_process import (
@@ -44,6 +43,7 @@ from ..gaussian_process import (
     predict_gradient,
 )
 from ..utils import check_array_arg, check_same_length
+from ..utils._sklearn_compat import Interval, validate_params
 
 __all__ = ["ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"]
 
@@ -132,7 +132,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         self
         """
         with _atomic(self):
-            self._validate_params()
+            validate_params(self)
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
             _check_magnitude(X, "X")
             y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
@@ -526,7 +526,7 @@ class ForwardModelIK(_EnergyIK):
         with _atomic(self):
             first = not hasattr(self, "forward_model_")
             if first:
-                self._validate_params()
+                validate_params(self)
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
             _check_magnitude(X, "X")
             y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)

@@ -28,10 +28,10 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
 from ..utils import check_array_arg
+from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 
 __all__ = ["LinearTaskAlignment"]
 
@@ -120,7 +120,7 @@ class LinearTaskAlignment(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         self
         """
-        self._validate_params()
+        validate_params(self)
         if self.method == "direct":
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
         else:

@@ -9,11 +9,11 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.svm import SVC
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import validate_data
 
 from ..hashing import BaseBinaryEncoder, LinearSpectralHashing
 from ..utils import check_array_arg, check_option, check_same_length
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions, validate_params
 from ._laprls import LaplacianRLS
 from ._s3vm import LinearS3VM
 from ._validation import check_partial_labels
@@ -190,7 +190,7 @@ class AugmentedHashing(BaseBinaryEncoder):
         -------
         self : AugmentedHashing
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, dtype=np.float64)
         self._fit(X, check_random_state(self.random_state), y=y)
         return self

@@ -39,10 +39,10 @@ from scipy.sparse.linalg import splu
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neighbors import NearestNeighbors
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..utils import effective_n_jobs
+from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from ._graphs import KNN_ALGORITHMS, affinity_matrix, callable_affinity, rbf_graph
 from ._solvers import block_pcg
 from ._validation import check_partial_labels
@@ -290,7 +290,7 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         -------
         self : LabelPropagation
         """
-        self._validate_params()
+        validate_params(self)
         n_jobs = effective_n_jobs(self.n_jobs)
         X, y = validate_data(self, X, y, accept_sparse="csr", dtype=np.float64)
         labelled, classes = check_partial_labels(y, "LabelPropagation", min_classes=1)

@@ -12,10 +12,10 @@ from scipy.linalg import solve
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.gaussian_process.kernels import RBF, Kernel
 from sklearn.neighbors import NearestNeighbors
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..utils import check_array_arg, check_bool_array_arg
+from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from ._graphs import knn_graph
 from ._validation import check_partial_labels
 
@@ -216,7 +216,7 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
         -------
         self : LaplacianRLS
         """
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y)
         lab, classes = check_partial_labels(y, "LaplacianRLS")
         if classes.size == 2:
@@ -250,7 +250,7 @@ class LaplacianRLS(ClassifierMixin, BaseEstimator):
         -------
         self : LaplacianRLS
         """
-        self._validate_params()
+        validate_params(self)
         X = validate_data(self, X, dtype=np.float64)
         lab = check_bool_array_arg(labelled, "labelled")
         # unlabelled rows of Y are ignored (they may hold NaN); the labelled ones are checked

@@ -13,9 +13,9 @@ from typing import ClassVar
 import numpy as np
 import scipy.sparse as sp
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..utils._sklearn_compat import Interval, validate_params
 from ._validation import check_partial_labels
 
 __all__ = ["LinearS3VM", "l2svm_objective"]
@@ -204,7 +204,7 @@ class LinearS3VM(ClassifierMixin, BaseEstimator):
 
     def fit(self, X, y):
         """Fit on labelled (y != -1) and unlabelled (y == -1) rows of X (dense or sparse)."""
-        self._validate_params()
+        validate_params(self)
         X, y = validate_data(self, X, y, accept_sparse="csr")
         lab, self.classes_ = check_partial_labels(y, "LinearS3VM")
         columns = [self.classes_[1]] if self.classes_.size == 2 else list(self.classes_)
