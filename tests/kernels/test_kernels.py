@@ -325,7 +325,6 @@ def test_radial_profile_at_infinite_distance_is_zero_and_nan_is_refused():
         ({"amplitude": np.nan}, "amplitude must be a finite number"),
         ({"length_scale": np.array([np.nan])}, "length_scale contains NaN"),
         ({"length_scale": np.array([-1.0])}, "length_scale must hold positive"),
-        ({"length_scale": np.array([1e-200])}, "length_scale must hold positive"),
         ({"length_scale": None}, "length_scale is required"),
         ({"length_scale": np.ones((1, 1))}, "length_scale must be 1-D"),
         ({"extra": np.inf}, "extra must be a finite number"),
