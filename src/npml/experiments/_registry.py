@@ -238,9 +238,17 @@ class Experiment:
         if self.renderer is None:
             if not isinstance(metrics, Result):
                 raise TypeError(f"{self.name} has no renderer and did not return a Result")
-            return metrics
-        result = self.renderer(metrics, ctx)
-        result.metrics = metrics
+            result = metrics
+        else:
+            result = self.renderer(metrics, ctx)
+            result.metrics = metrics
+        # A verdict beside a fixed sentence can contradict itself under another seed.
+        unworded = [c.quantity for c in result.comparisons if not c.worded]
+        if unworded:
+            raise TypeError(
+                f"{self.name}: comparisons {unworded} state a verdict with one fixed sentence; "
+                "build them with Comparison.judged(..., if_agrees=..., if_differs=...)"
+            )
         return result
 
 
