@@ -28,7 +28,7 @@ from gymnasium import spaces
 
 from ..sim import ArmSimulation, KinematicModel, TaskReference, render_available, wam_spec
 from ..sim._simulation import _gl_problem
-from ..utils import check_int_arg, check_option, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 
 __all__ = ["WAMBallCircleEnv", "WAMReachEnv", "WAMTrackEnv", "render_available"]
 
@@ -109,11 +109,13 @@ class _WAMEnv(gym.Env):
         return {"distance": float(np.linalg.norm(self._tracked() - self._target()))}
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        n = self.sim.n_joints
+        a = np.clip(check_array_arg(action, "action", shape=(n,)), -1.0, 1.0)
         tau = a * self.sim.torque_limits
         for _ in range(self.frame_skip):
-            full = tau + self.arm.gravity(self.sim.q) if self.gravity_compensation else tau
-            self.sim.step(full)
+            # the action was checked once: the physics steps run unchecked
+            full = tau + self.arm._gravity(self.sim.q) if self.gravity_compensation else tau
+            self.sim._step(full)
         self._t += self.dt
         if not np.all(np.isfinite(self.sim.data.qpos)):
             raise FloatingPointError("the simulation diverged")

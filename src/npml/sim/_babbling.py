@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
+from ._loop import _unchecked
 
 __all__ = ["motor_babbling"]
 
@@ -74,12 +75,18 @@ def _motor_babbling(
     record_every = check_int_arg(record_every, "record_every", low=1)
     n, dt = sim.n_joints, sim.dt
     home = sim.q if q_home is None else check_array_arg(q_home, "q_home", shape=(n,))
-    half = np.broadcast_to(check_array_arg(spread, "spread", ndim=(0, 1)), (n,))
+    half = check_array_arg(spread, "spread", ndim=(0, 1))
+    if half.ndim == 1 and half.shape[0] != n:
+        raise ValueError(f"spread must be a number or have shape ({n},); got shape {half.shape}.")
+    if np.any(half < 0):
+        raise ValueError(f"spread must be non-negative (a half-width in rad); got {spread!r}.")
+    half = np.broadcast_to(half, (n,))
     lo = np.maximum(home - half, sim.joint_limits[:, 0])
     hi = np.minimum(home + half, sim.joint_limits[:, 1])
     n_ticks = round(duration / dt)
     hold_ticks = max(1, round(hold / dt))
     step = walk_step * np.sqrt(dt / 0.002)
+    _, torques, step_sim, _ = _unchecked(None, controller, sim)
     q_des = sim.q
     start, goal = q_des.copy(), rng.uniform(lo, hi)
     X, Q = [], []
@@ -102,7 +109,7 @@ def _motor_babbling(
         if k % record_every == 0:
             X.append(sim.ee_position() if point == "ee" else sim.ball_position())
             Q.append(sim.q)
-        sim.step(controller(sim.q, sim.qd, q_des, qd_des))
+        step_sim(torques(sim.q, sim.qd, q_des, qd_des))
     sim.check_state()
     return np.array(X), np.array(Q)
 

@@ -59,11 +59,16 @@ class HangingBallModel:
             string_length, "string_length", low=0.0, include_low=False
         )
         self.joint_limits = model.joint_limits
+        self.n_joints = model.n_joints
         self._drop = np.array([0.0, 0.0, self.string_length])
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Ball position (3,) and its Jacobian (3, n_joints) at posture ``q``."""
-        p, J = self.model.position_and_jacobian(q)
+        """Ball position (3,) and its Jacobian (3, n_joints) at posture ``q`` (n_joints,)."""
+        return self._position_and_jacobian(check_array_arg(q, "q", shape=(self.n_joints,)))
+
+    def _position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        # unchecked: the inverse kinematics' hot path
+        p, J = self.model._position_and_jacobian(q)
         return p - self._drop, J
 
 
@@ -181,6 +186,7 @@ class ConicalPendulumModel:
         )
         self.gravity = check_scalar_arg(gravity, "gravity", low=0.0, include_low=False)
         self.joint_limits = model.joint_limits
+        self.n_joints = model.n_joints
 
     def _solve(self, p: np.ndarray):
         """Ball position (3,) and its derivative (3, 3) in the flange position ``p``."""
@@ -227,15 +233,23 @@ class ConicalPendulumModel:
 
     def ball_position(self, p) -> np.ndarray:
         """Steady ball position (3,) for the flange at ``p`` (3,)."""
-        return self._solve(np.asarray(p, dtype=float))[0]
+        return self._solve(check_array_arg(p, "p", shape=(3,)))[0]
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Steady ball position (3,) and its Jacobian (3, n_joints) at posture ``q``.
 
         The flange Jacobian chained with the exact derivative of the steady orbit (implicit
         differentiation of the flange radius in the ball radius).
+
+        Parameters
+        ----------
+        q : array-like of shape (n_joints,)
         """
-        p, J = self.model.position_and_jacobian(q)
+        return self._position_and_jacobian(check_array_arg(q, "q", shape=(self.n_joints,)))
+
+    def _position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        # unchecked: the inverse kinematics' hot path
+        p, J = self.model._position_and_jacobian(q)
         b, D = self._solve(p)
         return b, D @ J
 
@@ -288,6 +302,12 @@ def prescribed_pivot_orbit(
     R = check_scalar_arg(ball_radius, "ball_radius", low=0.0, include_low=False)
     period = check_scalar_arg(period, "period", low=0.0, include_low=False)
     duration = check_scalar_arg(duration, "duration", low=0.0, include_low=False)
+    perturbation = check_scalar_arg(perturbation, "perturbation")
+    ball_radius_geom = check_scalar_arg(
+        ball_radius_geom, "ball_radius_geom", low=0.0, include_low=False
+    )
+    timestep = check_scalar_arg(timestep, "timestep", low=0.0, include_low=False)
+    sample_every = check_scalar_arg(sample_every, "sample_every", low=0.0, include_low=False)
     omega = 2 * np.pi / period
     orbit = conical_pendulum_orbit(
         R, omega, string_length=string_length, drag=drag, ball_mass=ball_mass

@@ -59,6 +59,24 @@ def _solve_spd3(A: np.ndarray, lam2: float, b: np.ndarray) -> np.ndarray:
     )
 
 
+#: Joint angles beyond this (rad) are refused: nothing on an arm turns a million radians.
+_MAX_ANGLE = 1e6
+
+
+def _n_joints(model, limits) -> int | None:
+    """The number of joints of an IK model, where it tells (None: unknown yet)."""
+    for attr in ("n_joints", "n_joints_"):
+        n = getattr(model, attr, None)
+        if isinstance(n, int | np.integer):
+            return int(n)
+    return None if limits is None else int(limits.shape[0])
+
+
+def _joint_vectors(n: int, **vectors) -> list[np.ndarray]:
+    """Each named argument checked as a finite vector of shape (n,) (None passes through)."""
+    return [None if v is None else check_array_arg(v, k, shape=(n,)) for k, v in vectors.items()]
+
+
 def _gains(value, name: str, n: int) -> np.ndarray:
     g = np.broadcast_to(check_array_arg(value, name, ndim=(0, 1)), (n,)).astype(float)
     if np.any(g < 0):
@@ -85,11 +103,28 @@ class ComputedTorqueController:
         self.kd = _gains(kd, "kd", n)
 
     def __call__(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
-        """Joint torques (n_joints,) for the current state and the joint target."""
+        """Joint torques (n_joints,) for the current state and the joint target.
+
+        Parameters
+        ----------
+        q, qd : array-like of shape (n_joints,)
+            Measured joint angles (rad) and velocities (rad/s).
+        q_des, qd_des : array-like of shape (n_joints,)
+            Joint target and its velocity.
+        qdd_des : array-like of shape (n_joints,) or None, default=None
+            Feed-forward acceleration (rad/s^2).
+        """
+        args = _joint_vectors(
+            self.model.n_joints, q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des
+        )
+        return self._torques(*args)
+
+    def _torques(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
+        # unchecked: the control loop's hot path (one call per tick)
         a = self.kp * (q_des - q) + self.kd * (qd_des - qd)
         if qdd_des is not None:
             a = a + qdd_des
-        return self.model.inverse_dynamics(q, qd, a)
+        return self.model._inverse_dynamics(q, qd, a)
 
 
 class PDController:
@@ -113,10 +148,27 @@ class PDController:
         self.kd = _gains(self.WAM_KD if kd is None else kd, "kd", n)
 
     def __call__(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
-        """Joint torques (n_joints,)."""
+        """Joint torques (n_joints,).
+
+        Parameters
+        ----------
+        q, qd : array-like of shape (n_joints,)
+            Measured joint angles (rad) and velocities (rad/s).
+        q_des, qd_des : array-like of shape (n_joints,)
+            Joint target and its velocity.
+        qdd_des : array-like of shape (n_joints,) or None, default=None
+            Accepted for the controllers' common signature; PD control does not use it.
+        """
+        args = _joint_vectors(
+            self.kp.shape[0], q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des
+        )
+        return self._torques(*args)
+
+    def _torques(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
+        # unchecked: the control loop's hot path (one call per tick)
         tau = self.kp * (q_des - q) + self.kd * (qd_des - qd)
         if self.model is not None:
-            tau = tau + self.model.gravity(q)
+            tau = tau + self.model._gravity(q)
         return tau
 
 
@@ -179,7 +231,8 @@ class DampedLeastSquaresIK:
                 f"model must have position_and_jacobian(q) -> (x, J); got {type(model).__name__}."
             )
         self.model = model
-        self.damping = check_scalar_arg(damping, "damping", low=0.0)
+        # lambda = 0 is plain Gauss-Newton: a singular J J^T at a singular posture
+        self.damping = check_scalar_arg(damping, "damping", low=0.0, include_low=False)
         self.n_iter = check_int_arg(n_iter, "n_iter", low=1)
         self.posture_weight = check_scalar_arg(posture_weight, "posture_weight", low=0.0)
         limits = getattr(model, "joint_limits", None) if joint_limits is None else joint_limits
@@ -191,7 +244,13 @@ class DampedLeastSquaresIK:
                     f"shape {limits.shape}."
                 )
         self.joint_limits = limits
-        self.home = None if home is None else check_array_arg(home, "home", ndim=1)
+        n = _n_joints(model, limits)
+        if home is None:
+            self.home = None
+        elif n is None:
+            self.home = check_array_arg(home, "home", ndim=1)
+        else:
+            self.home = check_array_arg(home, "home", shape=(n,))
         self.home_gain = check_scalar_arg(home_gain, "home_gain", low=0.0, high=1.0)
         if active_joints is None:
             self.active_joints = None
@@ -209,14 +268,37 @@ class DampedLeastSquaresIK:
             self.active_joints = np.unique(idx)
 
     def solve(self, x, q) -> np.ndarray:
-        """Joint target (n_joints,) reaching ``x`` (3,), starting from posture ``q``."""
+        """Joint target (n_joints,) reaching ``x``, starting from posture ``q``.
+
+        Parameters
+        ----------
+        x : array-like of shape (n_task_dims,)
+            Target position (m), 3-D for the arm and ball models.
+        q : array-like of shape (n_joints,)
+            Start posture (rad), for example the previous joint target.
+
+        Returns
+        -------
+        q_new : ndarray of shape (n_joints,)
+        """
+        n_task = getattr(self.model, "n_features_in_", 3)
+        x = check_array_arg(x, "x", shape=(n_task,))
+        n = _n_joints(self.model, self.joint_limits)
+        q = check_array_arg(q, "q", ndim=1) if n is None else check_array_arg(q, "q", shape=(n,))
+        return self._solve(x, q)
+
+    def _solve(self, x, q) -> np.ndarray:
+        # unchecked: the control loop's hot path (one call per IK tick)
         q = np.array(q, dtype=float)
         q0 = q.copy()
+        paj = (
+            getattr(self.model, "_position_and_jacobian", None) or self.model.position_and_jacobian
+        )
         lam2, w2 = self.damping**2, self.posture_weight**2
         act = self.active_joints
         lim = self.joint_limits
         for _ in range(self.n_iter):
-            p, J = self.model.position_and_jacobian(q)
+            p, J = paj(q)
             if act is not None:
                 J = J[:, act]
             r = x - p
@@ -266,5 +348,30 @@ class LearnedIK:
         self.max_iter = None if max_iter is None else check_int_arg(max_iter, "max_iter", low=1)
 
     def solve(self, x, q) -> np.ndarray:
-        """Joint target (n_joints,) for ``x`` (3,), searched from posture ``q``."""
+        """Joint target (n_joints,) for ``x``, searched from posture ``q``.
+
+        Parameters
+        ----------
+        x : array-like of shape (n_task_dims,)
+            Target position.
+        q : array-like of shape (n_joints,)
+            Start posture (rad); magnitudes above 1e6 rad are refused.
+
+        Returns
+        -------
+        q_new : ndarray of shape (n_joints,)
+        """
+        x = check_array_arg(x, "x", ndim=1)
+        n = getattr(self.model, "n_joints_", None)
+        q = check_array_arg(
+            q,
+            "q",
+            ndim=1 if n is None else None,
+            shape=None if n is None else (n,),
+            max_abs=_MAX_ANGLE,
+        )
+        return self._solve(x, q)
+
+    def _solve(self, x, q) -> np.ndarray:
+        # the loop's path: the learned model's solve does its own cheap checks
         return self.model.solve(x, q, max_iter=self.max_iter)

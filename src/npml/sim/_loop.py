@@ -26,6 +26,11 @@ _DEFAULT_CENTRE = (0.45, 0.0, 0.30)
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
+def _times(t) -> np.ndarray:
+    """``t`` checked as finite times (s): a number or a non-empty 1-D array."""
+    return check_array_arg(t, "t", ndim=(0, 1))
+
+
 class TaskReference:
     """A periodic task-space reference ``x_d(t)`` with its velocity.
 
@@ -154,14 +159,12 @@ class TaskReference:
         return self.size * w, self.size * dw
 
     def phase(self, t) -> np.ndarray:
-        """Phase (rad) along the curve at ``t``, shape of ``t``."""
-        t = np.asarray(t, dtype=float)
-        return 2 * np.pi * self._rate(t)[1]
+        """Phase (rad) along the curve at ``t`` (s, a number or 1-D array), shape of ``t``."""
+        return 2 * np.pi * self._rate(_times(t))[1]
 
     def angular_speed(self, t) -> np.ndarray:
-        """Phase rate ``d phase / dt`` (rad/s) at ``t``, shape of ``t``."""
-        t = np.asarray(t, dtype=float)
-        return 2 * np.pi * self._rate(t)[0]
+        """Phase rate ``d phase / dt`` (rad/s) at ``t`` (s), shape of ``t``."""
+        return 2 * np.pi * self._rate(_times(t))[0]
 
     def _position_scalar(self, t: float) -> np.ndarray:
         """``position`` at one time without array overhead (the loop's hot path)."""
@@ -191,7 +194,7 @@ class TaskReference:
         return self.centre + size * knot
 
     def _evaluate(self, t) -> tuple[np.ndarray, np.ndarray, bool]:
-        t = np.asarray(t, dtype=float)
+        t = _times(t)
         tt = np.atleast_1d(t)
         rate, revs = self._rate(tt)
         g, dg = self._unit_curve(2 * np.pi * revs)
@@ -201,8 +204,11 @@ class TaskReference:
         return x, v, t.ndim == 0
 
     def position(self, t) -> np.ndarray:
-        """``x_d(t)``, shape (n, 3) for an array of times, (3,) for one time."""
+        """``x_d(t)``, shape (n, 3) for an array of times, (3,) for one time (s)."""
         if isinstance(t, float | int) and not isinstance(t, bool):
+            # the loop's hot path: one time, checked without array overhead
+            if not math.isfinite(t):
+                raise ValueError(f"t must be a finite time (s); got {t!r}.")
             return self._position_scalar(float(t))
         x, _, one = self._evaluate(t)
         return x[0] if one else x
@@ -238,6 +244,7 @@ class TrackingLog:
     def errors_mm(self, point: str = "ee", start: float = 0.0) -> np.ndarray:
         """Task-space error (mm) of the flange or the ball from ``start`` seconds on."""
         point = check_option(point, "point", ("ee", "ball"))
+        start = check_scalar_arg(start, "start", low=0.0)
         if point == "ball" and self.ball is None:
             raise ValueError("this run has no ball: use point='ee'.")
         P = self.ee if point == "ee" else self.ball
@@ -247,6 +254,11 @@ class TrackingLog:
     def summary(self, point: str = "ee", start: float = 0.0) -> dict:
         """RMS and max error (mm), joint jerk, largest joint-target step, IK time per call."""
         err = self.errors_mm(point, start)
+        if err.size == 0:
+            raise ValueError(
+                f"start={start!r} is after the last record (t = {float(self.t[-1]):.3f} s); "
+                "choose an earlier start."
+            )
         dt = float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
         sel = self.t >= start
         step = self.max_target_step
@@ -275,10 +287,22 @@ def joint_jerk(Q: np.ndarray, dt: float) -> float:
     -------
     jerk : float
     """
+    Q = check_array_arg(Q, "Q", ndim=2)
+    dt = check_scalar_arg(dt, "dt", low=0.0, include_low=False)
     if Q.shape[0] < 4:
         return 0.0
-    d3 = np.diff(Q, n=3, axis=0) / dt**3
-    return float(np.sqrt(np.mean(np.sum(d3**2, axis=1))))
+    # scaled so that huge angles or tiny steps do not overflow the squares
+    d3 = np.diff(Q, n=3, axis=0)
+    scale = float(np.max(np.abs(d3)))
+    if scale == 0.0:
+        return 0.0
+    rms = scale * float(np.sqrt(np.mean(np.sum((d3 / scale) ** 2, axis=1)))) / dt**3
+    if not math.isfinite(rms):
+        raise ValueError(
+            f"the jerk of Q at dt={dt!r} overflows ({scale:.3g} rad third differences); "
+            "rescale Q or pass a larger dt."
+        )
+    return rms
 
 
 def _evaluate_all(target: Callable, T: np.ndarray) -> np.ndarray:
@@ -290,6 +314,28 @@ def _evaluate_all(target: Callable, T: np.ndarray) -> np.ndarray:
     except (TypeError, ValueError):
         pass
     return np.array([np.asarray(target(float(t)), dtype=float) for t in T]).reshape(-1, 3)
+
+
+def _unchecked(ik, controller, sim, on_tick=None) -> tuple:
+    """The unchecked hot-path versions of npml's IK, controller, simulation and learner.
+
+    Their public methods validate every argument (a few microseconds a call); inside the
+    loop the arguments are the loop's own arrays, so the checks are skipped.  Objects of
+    other types are called through their public interface.
+    """
+    from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
+    from ._online import OnlineForwardLearner
+    from ._simulation import ArmSimulation
+
+    if ik is None:
+        solve = None
+    else:
+        solve = ik._solve if isinstance(ik, DampedLeastSquaresIK | LearnedIK) else ik.solve
+    ours = isinstance(controller, PDController | ComputedTorqueController)
+    torques = controller._torques if ours else controller
+    step = sim._step if isinstance(sim, ArmSimulation) else sim.step
+    tick = on_tick._update if isinstance(on_tick, OnlineForwardLearner) else on_tick
+    return solve, torques, step, tick
 
 
 def _track(
@@ -372,6 +418,8 @@ def _track(
     qpos, qvel = data.qpos, data.qvel
     site_xpos = data.site_xpos
     ee_site, ball_site = sim._site, sim._ball_site
+    # npml's own parts run unchecked inside the loop (their public calls validate)
+    solve, torques, sim_step, tick = _unchecked(ik, controller, sim, on_tick)
     for k in range(n_ticks):
         phase = k % ik_every
         if phase == 0:
@@ -379,7 +427,7 @@ def _track(
             t = sim.time - t0
             x_d = np.asarray(target(t + interval), dtype=float)
             c0 = clock()
-            q_new = ik.solve(x_d, q_goal)
+            q_new = solve(x_d, q_goal)
             IKT[k // ik_every] = clock() - c0
             step = np.minimum(np.maximum(q_new - q_goal, -max_step), max_step)
             q_new = np.minimum(np.maximum(q_goal + step, lo), hi)
@@ -388,16 +436,16 @@ def _track(
             q_goal = q_new
         q_des = q_goal - qd_des * (dt * (ik_every - 1 - phase))
         q, qd = qpos[:n].copy(), qvel[:n].copy()
-        tau = controller(q, qd, q_des, qd_des)
+        tau = torques(q, qd, q_des, qd_des)
         if k % record_every == 0:
             r = k // record_every
             T[r] = sim.time - t0
             EE[r], Q[r], QD[r], TAU[r] = site_xpos[ee_site], q, q_des, tau
             if BALL is not None:
                 BALL[r] = site_xpos[ball_site]
-        sim.step(tau)
-        if on_tick is not None:
-            on_tick(k, sim, q_des)
+        sim_step(tau)
+        if tick is not None:
+            tick(k, sim, q_des)
     sim.check_state()
     return TrackingLog(
         T, _evaluate_all(target, T), EE, Q, QD, TAU, IKT, BALL, max_target_step=largest

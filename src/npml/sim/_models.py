@@ -172,6 +172,16 @@ def _visual(body, **kw) -> None:
     body.add_geom(contype=0, conaffinity=0, group=1, **kw)
 
 
+def _per_joint(value, name: str, n: int) -> np.ndarray:
+    """A non-negative scalar or per-joint vector of shape (n,), broadcast to (n,)."""
+    arr = check_array_arg(value, name, ndim=(0, 1))
+    if arr.ndim == 1 and arr.shape[0] != n:
+        raise ValueError(f"{name} must be a number or have shape ({n},); got shape {arr.shape}.")
+    if np.any(arr < 0):
+        raise ValueError(f"{name} must be non-negative; got {value!r}.")
+    return np.broadcast_to(arr, (n,))
+
+
 def arm_spec(
     dh,
     joint_limits,
@@ -222,7 +232,9 @@ def arm_spec(
     """
     import mujoco
 
-    dh = check_array_arg(dh, "dh", ndim=2)
+    # a DH entry beyond 1e3 (a kilometre, a thousand radians) is a unit mistake, and
+    # MuJoCo would fail inside with a message of its own
+    dh = check_array_arg(dh, "dh", ndim=2, max_abs=1e3)
     n = dh.shape[0]
     if dh.shape[1] != 3:
         raise ValueError(f"dh must have shape (n_links, 3); got {dh.shape}.")
@@ -232,9 +244,11 @@ def arm_spec(
     tau = check_array_arg(torque_limits, "torque_limits", shape=(n,))
     if not np.all(tau > 0):
         raise ValueError("torque_limits must be positive.")
-    damping = np.broadcast_to(check_array_arg(damping, "damping", ndim=(0, 1)), (n,))
-    armature = np.broadcast_to(check_array_arg(armature, "armature", ndim=(0, 1)), (n,))
+    damping = _per_joint(damping, "damping", n)
+    armature = _per_joint(armature, "armature", n)
     frictionloss = check_scalar_arg(frictionloss, "frictionloss", low=0.0)
+    link_radius = check_scalar_arg(link_radius, "link_radius", low=0.0, include_low=False)
+    link_density = check_scalar_arg(link_density, "link_density", low=0.0, include_low=False)
     timestep = check_scalar_arg(timestep, "timestep", low=0.0, include_low=False)
     if inertials is not None and len(inertials) != n:
         raise ValueError(f"inertials must give {n} links; got {len(inertials)}.")

@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..utils import check_int_arg, check_option, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 
 __all__ = ["OnlineForwardLearner"]
 
@@ -130,7 +130,24 @@ class OnlineForwardLearner:
         return int(getattr(inner, "n_basis_", -1))
 
     def __call__(self, tick: int, sim, q_des) -> None:
-        """Sample, average and learn (called by ``track`` after every physics step)."""
+        """Sample, average and learn (called by ``track`` after every physics step).
+
+        Parameters
+        ----------
+        tick : int
+            The control tick (0, 1, ...) just completed.
+        sim : ArmSimulation
+            The simulation, read after the step.
+        q_des : array-like of shape (n_joints,) or None
+            The joint target of the tick (not used by the learner; ``track``'s signature).
+        """
+        tick = check_int_arg(tick, "tick", low=0)
+        if q_des is not None:
+            check_array_arg(q_des, "q_des", shape=(sim.n_joints,))
+        self._update(tick, sim, q_des)
+
+    def _update(self, tick: int, sim, q_des) -> None:
+        # unchecked: called by the loop after every physics step
         if tick % self.record_every == 0:
             self.times_.append(sim.time)
             self.basis_sizes_.append(self._basis_size())

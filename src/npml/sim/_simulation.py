@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..utils import check_array_arg, check_option, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 
 __all__ = ["ArmSimulation", "KinematicModel", "render_available"]
 
@@ -83,9 +83,23 @@ class KinematicModel:
         self.data.qpos[: self.n_joints] = q
         self._mj.mj_kinematics(self.model, self.data)
 
+    def _posture(self, q, name: str = "q") -> np.ndarray:
+        """``q`` checked as one finite posture of shape (n_joints,)."""
+        return check_array_arg(q, name, shape=(self.n_joints,))
+
     def forward_kinematics(self, q) -> np.ndarray:
-        """Flange position (m) of each posture, shape (n, 3) (or (3,) for one posture)."""
-        Q = np.asarray(q, dtype=float)
+        """Flange position (m) of each posture, shape (n, 3) (or (3,) for one posture).
+
+        Parameters
+        ----------
+        q : array-like of shape (n_joints,) or (n, n_joints)
+        """
+        Q = check_array_arg(q, "q", ndim=(1, 2))
+        if Q.shape[-1] != self.n_joints:
+            raise ValueError(
+                f"q must hold {self.n_joints} joint angles per posture (last axis); got "
+                f"shape {Q.shape}."
+            )
         one = Q.ndim == 1
         Q = np.atleast_2d(Q)
         out = np.empty((Q.shape[0], 3))
@@ -96,14 +110,21 @@ class KinematicModel:
 
     def jacobian(self, q) -> np.ndarray:
         """Position Jacobian of the flange, shape (3, n_joints), at one posture ``q``."""
+        return self._jacobian(self._posture(q))
+
+    def _jacobian(self, q) -> np.ndarray:
         self._set(q)
         self._mj.mj_comPos(self.model, self.data)
         self._mj.mj_jacSite(self.model, self.data, self._jacp, None, self._site)
         return self._jacp[:, : self.n_joints].copy()
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Flange position (3,) and Jacobian (3, n_joints) at one posture."""
-        J = self.jacobian(q)
+        """Flange position (3,) and Jacobian (3, n_joints) at one posture ``q`` (n_joints,)."""
+        return self._position_and_jacobian(self._posture(q))
+
+    def _position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        # unchecked: the control loop's hot path (inverse kinematics every tick)
+        J = self._jacobian(q)
         return self.data.site_xpos[self._site].copy(), J
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
@@ -111,7 +132,18 @@ class KinematicModel:
 
         MuJoCo's ``mj_inverse`` of the arm model: inertia, Coriolis, gravity and the
         joints' passive damping (dry friction is not compensated).
+
+        Parameters
+        ----------
+        q, qd, qdd : array-like of shape (n_joints,)
+            Joint angles (rad), velocities (rad/s) and accelerations (rad/s^2).
         """
+        return self._inverse_dynamics(
+            self._posture(q), self._posture(qd, "qd"), self._posture(qdd, "qdd")
+        )
+
+    def _inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        # unchecked: the controllers' hot path (one call per control tick)
         d = self.data
         n = self.n_joints
         d.qpos[:n], d.qvel[:n], d.qacc[:n] = q, qd, qdd
@@ -119,9 +151,12 @@ class KinematicModel:
         return d.qfrc_inverse[:n].copy()
 
     def gravity(self, q) -> np.ndarray:
-        """Gravity torques (n_joints,) at ``q``."""
+        """Gravity torques (n_joints,) at ``q`` (n_joints,)."""
+        return self._gravity(self._posture(q))
+
+    def _gravity(self, q) -> np.ndarray:
         n = self.n_joints
-        return self.inverse_dynamics(q, np.zeros(n), np.zeros(n))
+        return self._inverse_dynamics(q, np.zeros(n), np.zeros(n))
 
 
 class ArmSimulation:
@@ -282,7 +317,20 @@ class ArmSimulation:
 
     # ------------------------------------------------------------------ stepping
     def step(self, tau, n_steps: int = 1) -> None:
-        """Apply joint torques ``tau`` (clipped to the limits) for ``n_steps`` steps."""
+        """Apply joint torques ``tau`` (clipped to the limits) for ``n_steps`` steps.
+
+        Parameters
+        ----------
+        tau : array-like of shape (n_joints,)
+            Joint torques (N m), finite.
+        n_steps : int, default=1
+            Physics steps to hold them for.
+        """
+        tau = check_array_arg(tau, "tau", shape=(self.n_joints,))
+        self._step(tau, check_int_arg(n_steps, "n_steps", low=1))
+
+    def _step(self, tau, n_steps: int = 1) -> None:
+        # unchecked: the control loop's hot path (one call per tick)
         mj, m, d = self._mj, self.model, self.data
         lim = self.torque_limits
         d.ctrl[:] = np.minimum(np.maximum(tau, -lim), lim)  # what the motors can give
@@ -296,6 +344,8 @@ class ArmSimulation:
         Needs an offscreen OpenGL context (headless Linux: EGL); raises ``RuntimeError``
         where none can be made (see :func:`npml.envs.render_available`).
         """
+        width = check_int_arg(width, "width", low=1)
+        height = check_int_arg(height, "height", low=1)
         problem = _gl_problem()
         if problem is not None:  # GLFW without a display aborts instead of raising
             raise RuntimeError(f"no offscreen OpenGL context for rendering ({problem}).")
