@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..utils import check_array_arg, check_scalar_arg
-from ._simulation import KinematicModel
+from ._simulation import KinematicModel, _vector
 
 __all__ = [
     "ConicalPendulumModel",
@@ -64,7 +64,7 @@ class HangingBallModel:
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Ball position (3,) and its Jacobian (3, n_joints) at posture ``q`` (n_joints,)."""
-        return self._position_and_jacobian(check_array_arg(q, "q", shape=(self.n_joints,)))
+        return self._position_and_jacobian(_vector(q, "q", self.n_joints))
 
     def _position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         # unchecked: the inverse kinematics' hot path
@@ -233,7 +233,7 @@ class ConicalPendulumModel:
 
     def ball_position(self, p) -> np.ndarray:
         """Steady ball position (3,) for the flange at ``p`` (3,)."""
-        return self._solve(check_array_arg(p, "p", shape=(3,)))[0]
+        return self._solve(_vector(p, "p", 3))[0]
 
     def position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Steady ball position (3,) and its Jacobian (3, n_joints) at posture ``q``.
@@ -245,7 +245,7 @@ class ConicalPendulumModel:
         ----------
         q : array-like of shape (n_joints,)
         """
-        return self._position_and_jacobian(check_array_arg(q, "q", shape=(self.n_joints,)))
+        return self._position_and_jacobian(_vector(q, "q", self.n_joints))
 
     def _position_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         # unchecked: the inverse kinematics' hot path

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..utils import check_array_arg, check_int_arg, check_scalar_arg
-from ._simulation import KinematicModel
+from ._simulation import KinematicModel, _vector
 
 __all__ = [
     "ComputedTorqueController",
@@ -72,9 +72,15 @@ def _n_joints(model, limits) -> int | None:
     return None if limits is None else int(limits.shape[0])
 
 
-def _joint_vectors(n: int, **vectors) -> list[np.ndarray]:
-    """Each named argument checked as a finite vector of shape (n,) (None passes through)."""
-    return [None if v is None else check_array_arg(v, k, shape=(n,)) for k, v in vectors.items()]
+def _controller_args(n: int, q, qd, q_des, qd_des, qdd_des) -> tuple:
+    """The controllers' arguments checked as finite vectors of shape (n,)."""
+    return (
+        _vector(q, "q", n),
+        _vector(qd, "qd", n),
+        _vector(q_des, "q_des", n),
+        _vector(qd_des, "qd_des", n),
+        None if qdd_des is None else _vector(qdd_des, "qdd_des", n),
+    )
 
 
 def _gains(value, name: str, n: int) -> np.ndarray:
@@ -114,9 +120,7 @@ class ComputedTorqueController:
         qdd_des : array-like of shape (n_joints,) or None, default=None
             Feed-forward acceleration (rad/s^2).
         """
-        args = _joint_vectors(
-            self.model.n_joints, q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des
-        )
+        args = _controller_args(self.model.n_joints, q, qd, q_des, qd_des, qdd_des)
         return self._torques(*args)
 
     def _torques(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
@@ -159,9 +163,7 @@ class PDController:
         qdd_des : array-like of shape (n_joints,) or None, default=None
             Accepted for the controllers' common signature; PD control does not use it.
         """
-        args = _joint_vectors(
-            self.kp.shape[0], q=q, qd=qd, q_des=q_des, qd_des=qd_des, qdd_des=qdd_des
-        )
+        args = _controller_args(self.kp.shape[0], q, qd, q_des, qd_des, qdd_des)
         return self._torques(*args)
 
     def _torques(self, q, qd, q_des, qd_des, qdd_des=None) -> np.ndarray:
@@ -281,10 +283,9 @@ class DampedLeastSquaresIK:
         -------
         q_new : ndarray of shape (n_joints,)
         """
-        n_task = getattr(self.model, "n_features_in_", 3)
-        x = check_array_arg(x, "x", shape=(n_task,))
+        x = _vector(x, "x", getattr(self.model, "n_features_in_", 3))
         n = _n_joints(self.model, self.joint_limits)
-        q = check_array_arg(q, "q", ndim=1) if n is None else check_array_arg(q, "q", shape=(n,))
+        q = check_array_arg(q, "q", ndim=1) if n is None else _vector(q, "q", n)
         return self._solve(x, q)
 
     def _solve(self, x, q) -> np.ndarray:

@@ -25,7 +25,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
+from ..utils import check_int_arg, check_option, check_scalar_arg
+from ._simulation import _vector
 
 __all__ = ["OnlineForwardLearner"]
 
@@ -143,7 +144,7 @@ class OnlineForwardLearner:
         """
         tick = check_int_arg(tick, "tick", low=0)
         if q_des is not None:
-            check_array_arg(q_des, "q_des", shape=(sim.n_joints,))
+            _vector(q_des, "q_des", sim.n_joints)
         self._update(tick, sim, q_des)
 
     def _update(self, tick: int, sim, q_des) -> None:

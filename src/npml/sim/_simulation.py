@@ -9,11 +9,33 @@ the current state at no extra cost.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 
 __all__ = ["ArmSimulation", "KinematicModel", "render_available"]
+
+
+_F8 = np.dtype(np.float64)
+
+
+def _vector(value, name: str, n: int) -> np.ndarray:
+    """``value`` checked as a finite float vector of shape (n,), for the per-tick calls.
+
+    The common case (a float64 array of the right shape, finite) costs one dot product:
+    ``v @ v`` is NaN or infinite when an entry is; anything else (lists, other dtypes,
+    a dot product that overflows on huge but finite entries) takes the full check.
+    """
+    if (
+        type(value) is np.ndarray
+        and value.dtype is _F8
+        and value.shape == (n,)
+        and math.isfinite(value @ value)
+    ):
+        return value
+    return check_array_arg(value, name, shape=(n,))
 
 
 def _gl_problem() -> str | None:
@@ -85,7 +107,7 @@ class KinematicModel:
 
     def _posture(self, q, name: str = "q") -> np.ndarray:
         """``q`` checked as one finite posture of shape (n_joints,)."""
-        return check_array_arg(q, name, shape=(self.n_joints,))
+        return _vector(q, name, self.n_joints)
 
     def forward_kinematics(self, q) -> np.ndarray:
         """Flange position (m) of each posture, shape (n, 3) (or (3,) for one posture).
@@ -326,8 +348,10 @@ class ArmSimulation:
         n_steps : int, default=1
             Physics steps to hold them for.
         """
-        tau = check_array_arg(tau, "tau", shape=(self.n_joints,))
-        self._step(tau, check_int_arg(n_steps, "n_steps", low=1))
+        tau = _vector(tau, "tau", self.n_joints)
+        if type(n_steps) is not int or n_steps < 1:
+            n_steps = check_int_arg(n_steps, "n_steps", low=1)
+        self._step(tau, n_steps)
 
     def _step(self, tau, n_steps: int = 1) -> None:
         # unchecked: the control loop's hot path (one call per tick)
