@@ -91,17 +91,22 @@ def test_kernel_trace_matches_full_hessian_and_finite_differences(rng, name):
     ids=lambda k: repr(k),
 )
 def test_fused_profiles_equal_the_generic_profile_path(rng, kernel):
-    from npml.gaussian_process._kernels import _radial_profile
     from npml.input_noise import radial_hessian_trace
     from npml.input_noise._hessian_trace import _radial_kind
+    from npml.kernels import describe_kernel, radial_profile
 
     X = rng.uniform(-1.5, 1.5, size=(6, D))
     Y = np.vstack([X[:2], rng.uniform(-1.5, 1.5, size=(4, D))])  # r = 0 included
     S = _sigmas(rng)["full"]
     name, extra = _radial_kind(kernel)
+    desc = describe_kernel(kernel)
     fused = radial_hessian_trace(name, kernel.length_scale, X, Y, S, extra=extra)
     generic = radial_hessian_trace(
-        lambda r2, order: _radial_profile(kernel, r2, order), kernel.length_scale, X, Y, S
+        lambda r2, order: radial_profile(desc.code, r2, desc.extra, order),
+        kernel.length_scale,
+        X,
+        Y,
+        S,
     )
     np.testing.assert_allclose(fused, generic, rtol=1e-12, atol=1e-14)
     with pytest.raises(ValueError, match=r"profile='gauss' is not a valid option"):

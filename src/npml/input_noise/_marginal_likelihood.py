@@ -28,8 +28,7 @@ from scipy.spatial.distance import cdist
 from sklearn.gaussian_process import kernels as K
 from sklearn.utils import check_random_state
 
-from ..gaussian_process import check_supported_kernel
-from ..gaussian_process._kernels import _radial_profile
+from ..kernels import check_supported_kernel, describe_kernel, kernel_derivatives, radial_profile
 from ..utils import check_array_arg, check_int_arg, check_scalar_arg
 
 __all__ = ["GPHyperparameters", "fit_gp_hyperparameters"]
@@ -57,6 +56,12 @@ def _parse_radial(kernel: K.Kernel) -> _Radial | None:
         if type(kernel.k2) is K.ConstantKernel and radial(kernel.k1):
             return _Radial(kernel.k1, kernel.k2, False)
     return None
+
+
+def _radial_profile(radial: K.Kernel, r2: np.ndarray, order: int):
+    """``(k, g, h)`` of a parsed radial kernel (the profile table of :mod:`npml.kernels`)."""
+    desc = describe_kernel(radial)
+    return radial_profile(desc.code, r2, desc.extra, order)
 
 
 class KernelGram:
@@ -187,8 +192,6 @@ def posterior_mean_slopes(kernel: K.Kernel, X: np.ndarray, weights: np.ndarray) 
     """
     parsed = _parse_radial(kernel)
     if parsed is None:
-        from ..gaussian_process import kernel_derivatives
-
         _, G, _ = kernel_derivatives(kernel, X, X, order=1)
         return np.einsum("nmd,m->nd", G, weights)
     radial, const, _ = parsed

@@ -24,7 +24,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from ..gaussian_process import check_supported_kernel
+from ..kernels import KernelExpansion, check_supported_kernel
 from ..utils import check_array_arg
 from ._hessians import power_of_two_scale
 from ._marginal_likelihood import (
@@ -291,9 +291,10 @@ class NIGPRegressor(RegressorMixin, BaseEstimator):
         self.log_marginal_likelihood_value_ = -float(res.fun)
         return self
 
-    def _kernel_expansion(self):
+    def kernel_expansion(self) -> KernelExpansion:
+        """The posterior mean as a kernel expansion (:class:`npml.kernels.KernelExpansion`)."""
         check_is_fitted(self)
-        return (
+        return KernelExpansion(
             self.kernel_,
             self.X_train_,
             self.alpha_[:, None],
