@@ -193,3 +193,20 @@ def test_env_step_names_the_action():
     obs, reward, *_ = env.unwrapped.step(np.zeros(7, dtype=np.float32))
     assert np.all(np.isfinite(obs)) and np.isfinite(reward)
     env.close()
+
+
+@pytest.mark.parametrize("cls", [ComputedTorqueController, PDController])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_controllers_refuse_a_bad_entry_of_any_joint_by_name(kin, cls, bad):
+    # every joint and every argument is caught and named, also where a zero gain would
+    # hide the entry from the torques
+    ctrl = cls(kin, kp=np.r_[100.0, 0.0, 100.0, 100.0, 10.0, 10.0, 0.0], kd=0.0)
+    names = ["q", "qd", "q_des", "qd_des", "qdd_des"]
+    for i, name in enumerate(names):
+        for j in range(7):
+            args = [HOME.copy(), np.zeros(7), HOME.copy(), np.zeros(7), np.zeros(7)]
+            args[i][j] = bad
+            with pytest.raises(ValueError, match=rf"^{name} contains NaN"):
+                ctrl(*args)
+    # huge but finite entries are valid input: no RuntimeWarning from the fast check
+    assert ctrl(HOME * 1e200, np.zeros(7), HOME * 1e200, np.zeros(7)).shape == (7,)

@@ -19,22 +19,23 @@ __all__ = ["ArmSimulation", "KinematicModel", "render_available"]
 
 
 _F8 = np.dtype(np.float64)
+_TINY: dict[int, np.ndarray] = {}
 
 
 def _vector(value, name: str, n: int) -> np.ndarray:
     """``value`` checked as a finite float vector of shape (n,), for the per-tick calls.
 
-    The common case (a float64 array of the right shape, finite) costs one dot product:
-    ``v @ v`` is NaN or infinite when an entry is; anything else (lists, other dtypes,
-    a dot product that overflows on huge but finite entries) takes the full check.
+    The common case (a float64 array of the right shape, finite) costs one dot product
+    with a constant vector of 2**-600: NaN or infinite exactly when an entry is, and
+    never overflowing (so no RuntimeWarning on huge finite entries).  Anything else
+    (lists, other dtypes, shapes, non-finite entries) takes the full check by name.
     """
-    if (
-        type(value) is np.ndarray
-        and value.dtype is _F8
-        and value.shape == (n,)
-        and math.isfinite(value @ value)
-    ):
-        return value
+    if type(value) is np.ndarray and value.dtype is _F8 and value.shape == (n,):
+        tiny = _TINY.get(n)
+        if tiny is None:
+            tiny = _TINY[n] = np.full(n, 2.0**-600)
+        if math.isfinite(value @ tiny):
+            return value
     return check_array_arg(value, name, shape=(n,))
 
 
