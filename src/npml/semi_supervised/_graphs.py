@@ -1,11 +1,12 @@
 """Affinity graphs for graph-based semi-supervised learning, built sparse.
 
 * ``knn_graph``: symmetric k-nearest-neighbour graph without self-loops, O(n k) memory.
-  Exact neighbours come from scipy's ``cKDTree`` (up to 16 features) or scikit-learn's
-  ``NearestNeighbors`` (blocked BLAS brute force in higher dimensions, and sparse input);
+  Exact neighbours come from scipy's ``cKDTree`` (up to 16 features), scikit-learn's
+  ``NearestNeighbors`` (blocked BLAS brute force in higher dimensions) or, for sparse rows,
+  a compiled inverted-index scan (numba; without it scikit-learn's sparse brute force);
   approximate ones, for 10^5-10^6 points, from NN-descent (``pynndescent``, extra ``fast``).
   ``algorithm="auto"`` picks NN-descent where it was measured faster (see
-  :data:`NN_DESCENT_MIN_SAMPLES`).
+  :data:`NN_DESCENT_MIN_SAMPLES` and :data:`SPARSE_EXACT_MAX_COST`).
 * ``epsilon_graph``: all pairs closer than ``radius``.
 * ``rbf_graph``: the dense Gaussian affinity (8 n^2 bytes: for small data only).
 * ``affinity_matrix``: the ``kernel="knn" | "rbf" | callable`` switch shared by the
@@ -27,17 +28,26 @@ from sklearn.utils import check_random_state
 
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg, effective_n_jobs
 
+try:
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
 __all__ = [
     "KNN_ALGORITHMS",
     "NN_DESCENT_MIN_FEATURES",
     "NN_DESCENT_MIN_SAMPLES",
     "NN_DESCENT_MIN_SAMPLES_SPARSE",
+    "SPARSE_EXACT_MAX_COST",
     "affinity_matrix",
     "check_graph_input",
     "epsilon_graph",
     "knn_graph",
     "rbf_graph",
     "resolve_knn_algorithm",
+    "sparse_exact_cost",
 ]
 
 #: Values of ``knn_graph(algorithm=...)``.
@@ -52,11 +62,19 @@ NN_DESCENT_MIN_SAMPLES = 30_000
 #: ... and from this many features on: in 2-D cKDTree stayed 10x cheaper than NN-descent at
 #: every size measured, so low-dimensional data keep the exact tree.
 NN_DESCENT_MIN_FEATURES = 6
-#: Sparse rows (text) have no tree search: exact search is brute force, O(n^2).  At 2e4
-#: tf-idf rows (2000 words) NN-descent cost half the CPU time of brute force (9.3 s against
-#: 18.3 s), finding 62% of the exact edges with the same propagation accuracy (0.9998), so
-#: sparse input switches to NN-descent from this many rows.
+#: Without numba, sparse rows (text) have no fast exact search: scikit-learn's brute force
+#: forms the O(n^2) sparse product.  At 2e4 tf-idf rows (2000 words) NN-descent cost half
+#: its CPU time (9.3 s against 18.3 s), finding 62% of the exact edges with the same
+#: propagation accuracy (0.9998), so sparse input then switches to NN-descent from this many
+#: rows.
 NN_DESCENT_MIN_SAMPLES_SPARSE = 10_000
+#: With numba, sparse input is searched exactly (inverted index, :func:`sparse_exact_cost`
+#: multiply-adds per row) up to this cost per row and by NN-descent above.  Measured on the
+#: tf-idf workload (2000 words, 36 per row; one core): the exact search cost about 1.6 ns
+#: per multiply-add (2.4 s at 2e4 rows, cost 8.7e4; 20.7 s at 5e4 rows, cost 2.2e5) and
+#: NN-descent about 0.3 ms per row (5.8 s at 2e4 rows, 35 s at 1e5, finding 63% of the
+#: exact edges): equal near a cost of 2e5 per row.
+SPARSE_EXACT_MAX_COST = 2e5
 #: Largest magnitude accepted in X: squared distances of larger entries overflow float64.
 _MAX_ABS = 1e150
 
@@ -113,6 +131,88 @@ def _have_pynndescent() -> bool:
     return True
 
 
+if HAVE_NUMBA:
+
+    @njit(cache=True, nogil=True)
+    def _sparse_topk_rows(
+        indptr, indices, data, t_indptr, t_indices, t_data, sq, k, start, stop, out_ind, out_d2
+    ):  # pragma: no cover - compiled
+        # Exact k nearest rows of rows start..stop: the dot products of a row with every row
+        # are accumulated word by word over the inverted index (X^T in CSR: each word's rows
+        # in increasing order, so the accumulator is swept in address order), then one pass
+        # over the accumulator keeps the k smallest ||x_j||^2 - 2 x_i.x_j and resets it.
+        # (A version tiled over rows, sharing each tile of the index among 32 queries, was
+        # measured no faster: 21.8 s against 20.7 s at 5e4 tf-idf rows.)
+        n = sq.size
+        acc = np.zeros(n)
+        best_key = np.empty(k)
+        best_ind = np.empty(k, dtype=np.int64)
+        for i in range(start, stop):
+            for a in range(indptr[i], indptr[i + 1]):
+                w = indices[a]
+                v = data[a]
+                for b in range(t_indptr[w], t_indptr[w + 1]):
+                    acc[t_indices[b]] += v * t_data[b]
+            for t in range(k):
+                best_key[t] = np.inf
+                best_ind[t] = -1
+            worst = np.inf
+            for j in range(n):
+                key = sq[j] - 2.0 * acc[j]
+                acc[j] = 0.0
+                if key < worst:  # insert, keeping best_key sorted; ties keep the lower j
+                    t = k - 1
+                    while t > 0 and best_key[t - 1] > key:
+                        best_key[t] = best_key[t - 1]
+                        best_ind[t] = best_ind[t - 1]
+                        t -= 1
+                    best_key[t] = key
+                    best_ind[t] = j
+                    worst = best_key[k - 1]
+            for t in range(k):
+                out_ind[i, t] = best_ind[t]
+                out_d2[i, t] = max(best_key[t] + sq[i], 0.0)
+
+
+def _sparse_exact_knn(X: sp.csr_matrix, k: int, n_jobs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact k nearest rows (each row included) of CSR ``X`` by an inverted-index scan.
+
+    O(sum over words of df_w^2) multiply-adds, the products scikit-learn's sparse brute
+    force forms too, but into a dense accumulator instead of a sparse n x n result.
+
+    Returns
+    -------
+    ind : ndarray of int, shape (n, k)
+    d2 : ndarray of float64, shape (n, k)
+        Squared Euclidean distances, ascending per row.
+    """
+    X = sp.csr_matrix(X, dtype=np.float64)
+    X.sum_duplicates()
+    n = X.shape[0]
+    T = X.T.tocsr()  # the inverted index: row w lists the rows holding word w, in order
+    T.sort_indices()
+    sq = np.asarray(X.multiply(X).sum(1), dtype=np.float64).ravel()
+    ind = np.empty((n, k), dtype=np.int64)
+    d2 = np.empty((n, k))
+    args = (X.indptr, X.indices, X.data, T.indptr, T.indices, T.data, sq, k)
+    n_jobs = max(1, min(n_jobs, n))
+    if n_jobs == 1:
+        _sparse_topk_rows(*args, 0, n, ind, d2)
+    else:
+        # the kernel releases the GIL: threads share X and its index, each its accumulator
+        from concurrent.futures import ThreadPoolExecutor
+
+        bounds = np.linspace(0, n, 8 * n_jobs + 1).astype(np.int64)
+        with ThreadPoolExecutor(n_jobs) as pool:
+            list(
+                pool.map(
+                    lambda s: _sparse_topk_rows(*args, bounds[s], bounds[s + 1], ind, d2),
+                    range(bounds.size - 1),
+                )
+            )
+    return ind, d2
+
+
 def _nn_descent(X, k: int, random_state, n_jobs: int) -> np.ndarray:
     try:
         from pynndescent import NNDescent
@@ -125,23 +225,65 @@ def _nn_descent(X, k: int, random_state, n_jobs: int) -> np.ndarray:
     return ind.astype(np.intp)
 
 
+def sparse_exact_cost(X) -> float:
+    """Multiply-adds per row of the exact sparse k-NN search of CSR ``X``.
+
+    ``(sum over columns of nnz_c^2) / n + n``: the products of every row with the rows
+    sharing a column (summed over the inverted index), plus one pass over the ``n``
+    accumulated scores per row.  Deterministic and O(nnz) to evaluate.
+
+    Parameters
+    ----------
+    X : array-like or sparse matrix of shape (n_samples, n_features)
+        Finite values (a dense array counts its nonzero entries).
+
+    Returns
+    -------
+    cost : float
+    """
+    X = sp.csr_matrix(check_graph_input(X))
+    n = max(1, X.shape[0])
+    df = np.bincount(X.indices, minlength=X.shape[1]).astype(np.float64)
+    return float(df @ df) / n + n
+
+
 def resolve_knn_algorithm(
-    algorithm: str, n_samples: int, n_features: int, *, sparse: bool = False
+    algorithm: str,
+    n_samples: int,
+    n_features: int,
+    *,
+    sparse: bool = False,
+    exact_cost: float | None = None,
 ) -> str:
     """The search that ``algorithm`` means for data of this size (``"auto"`` resolved).
 
     Returns ``algorithm`` itself unless it is ``"auto"``, which gives ``"nn_descent"`` or
-    ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES` and
-    :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
+    ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES`,
+    :data:`SPARSE_EXACT_MAX_COST` and :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
+
+    Parameters
+    ----------
+    algorithm : str
+    n_samples, n_features : int
+    sparse : bool, default=False
+        Sparse (CSR) input.
+    exact_cost : float or None, default=None
+        For sparse input, :func:`sparse_exact_cost` of the data: with numba installed the
+        exact inverted-index search is kept while it is below ``SPARSE_EXACT_MAX_COST``.
+        ``None`` falls back to the size rule ``NN_DESCENT_MIN_SAMPLES_SPARSE``.
     """
     algorithm = check_option(algorithm, "algorithm", (*KNN_ALGORITHMS, "exact"))
     n_samples = check_int_arg(n_samples, "n_samples", low=1)
     n_features = check_int_arg(n_features, "n_features", low=1)
+    if exact_cost is not None:
+        exact_cost = check_scalar_arg(exact_cost, "exact_cost", low=0.0)
     if algorithm != "auto":
         return algorithm
     if not _have_pynndescent():
         return "exact"
     if sparse:
+        if exact_cost is not None and HAVE_NUMBA:
+            return "exact" if exact_cost <= SPARSE_EXACT_MAX_COST else "nn_descent"
         return "nn_descent" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
     if n_samples >= NN_DESCENT_MIN_SAMPLES and n_features >= NN_DESCENT_MIN_FEATURES:
         return "nn_descent"
@@ -173,12 +315,14 @@ def knn_graph(
         RBF width (> 0); ``None`` uses 1 / median squared edge length.
     algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
         ``"auto"``: NN-descent (approximate) from ``NN_DESCENT_MIN_SAMPLES`` = 30,000 points
-        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features, and from
-        ``NN_DESCENT_MIN_SAMPLES_SPARSE`` = 10,000 sparse rows, where it was measured faster
-        than exact search; otherwise exact search:
-        scipy's ``cKDTree`` up to 16 dense features, else scikit-learn's
-        ``NearestNeighbors`` (blocked BLAS brute force).  ``"kd_tree"``, ``"ball_tree"``
-        and ``"brute"`` are passed to ``NearestNeighbors``.  ``"nn_descent"``: approximate
+        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features, and for sparse rows whose
+        exact search would cost more than ``SPARSE_EXACT_MAX_COST`` multiply-adds per row
+        (:func:`sparse_exact_cost`; without numba: from ``NN_DESCENT_MIN_SAMPLES_SPARSE``
+        = 10,000 rows), where it was measured faster than exact search; otherwise exact
+        search: scipy's ``cKDTree`` up to 16 dense features, the inverted-index scan for
+        sparse rows (with numba), else scikit-learn's ``NearestNeighbors`` (blocked BLAS
+        brute force).  ``"kd_tree"``, ``"ball_tree"`` and ``"brute"`` are passed to
+        ``NearestNeighbors``.  ``"nn_descent"``: approximate
         neighbours by NN-descent (``pynndescent``), 4x faster than ``cKDTree`` at 10^5
         points in 10-D with 97% of the exact neighbours found
         (``bench/bench_label_propagation.py``); inputs of at most ``4 (n_neighbors + 1)``
@@ -206,10 +350,16 @@ def knn_graph(
     if k < 1:
         return sp.csr_matrix((n, n))
     sparse = sp.issparse(X)
-    algorithm = resolve_knn_algorithm(algorithm, n, X.shape[1], sparse=sparse)
+    cost = sparse_exact_cost(X) if sparse and algorithm == "auto" else None
+    algorithm = resolve_knn_algorithm(algorithm, n, X.shape[1], sparse=sparse, exact_cost=cost)
     dist = None  # exact searches return float64 distances; NN-descent's are recomputed
+    sq_dist = None
     if algorithm == "nn_descent" and n > 4 * (k + 1):
         ind = _nn_descent(X, k + 1, random_state, workers)
+    elif sparse and HAVE_NUMBA and algorithm in ("exact", "nn_descent"):
+        # inverted-index scan: the same products as scikit-learn's sparse brute force,
+        # into a dense accumulator (6x less CPU at 2e4 tf-idf rows: 2.4 s against 14.3 s)
+        ind, sq_dist = _sparse_exact_knn(X, k + 1, workers)
     elif algorithm in ("exact", "nn_descent") and not sparse and X.shape[1] <= 16:
         # scipy's cKDTree measured 3x faster than scikit-learn's default search for 100k
         # points in 10-D (7.4 s against 22.3 s on a 2-core machine).
@@ -228,8 +378,17 @@ def knn_graph(
     order = np.cumsum(keep.reshape(n, k + 1), axis=1) <= k
     keep &= order.ravel()
     rows, cols = rows[keep], cols[keep]
-    d2 = _pair_sq_distances(X, rows, cols) if dist is None else dist.ravel()[keep] ** 2
-    W = sp.csr_matrix((_weights(d2, weights, gamma), (rows, cols)), shape=(n, n))
+    if weights == "connectivity":
+        w = np.ones(rows.size)  # no edge lengths needed (NN-descent's cost 0.4 s at 10^5)
+    else:
+        if sq_dist is not None:
+            d2 = sq_dist.ravel()[keep]
+        elif dist is not None:
+            d2 = dist.ravel()[keep] ** 2
+        else:
+            d2 = _pair_sq_distances(X, rows, cols)
+        w = _weights(d2, weights, gamma)
+    W = sp.csr_matrix((w, (rows, cols)), shape=(n, n))
     return W.maximum(W.T).tocsr()
 
 
