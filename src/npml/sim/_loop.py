@@ -28,6 +28,8 @@ _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 def _times(t) -> np.ndarray:
     """``t`` checked as finite times (s): a number or a non-empty 1-D array."""
+    if isinstance(t, float | int) and not isinstance(t, bool) and math.isfinite(t):
+        return np.asarray(t, dtype=float)  # one time: the callbacks' hot path
     return check_array_arg(t, "t", ndim=(0, 1))
 
 
