@@ -476,22 +476,4 @@ XFAIL_BY_BRANCH: dict[str, tuple[str, ...]] = {
         "rl.returns_to_go(episode_length:negative)",
         "rl.returns_to_go(episode_length:string)",
     ),
-    "sim": (
-        # Not bugs of npml.sim but cases where the table in tests/test_bad_inputs.py asks
-        # for a refusal of valid input; they pass once the table is corrected as noted.
-        # A ball circle of radius 0 (the ball on the axis: a ramp-in starts there, see
-        # experiments/robotics_ball.py) and a rate of 0 (the ball at rest) are real orbits:
-        # the table's Real(..., 0.0, include_low=False) should include 0.
-        "sim.conical_pendulum_orbit(angular_speed:below_low)",
-        "sim.conical_pendulum_orbit(ball_radius:below_low)",
-        # angular_speed is signed (the sense of rotation) and 0 is the hanging ball: the
-        # table's lower bound 0 (exclusive) should be no bound.
-        "sim.ConicalPendulumModel(angular_speed:below_low)",
-        # forward_kinematics takes a batch of postures (n, n_joints), as documented and
-        # used (experiments/robotics_transfer.py, tests/sim): the table should say
-        # Arr(HOME, ndim=(1, 2), fixed_axes=(0,)) -- the (1, 7) case is valid input.
-        "sim.KinematicModel.forward_kinematics(q:ndim2)",
-        # size 0 is a reference that holds its centre (the documented range is [0, inf)).
-        "sim.TaskReference(size:below_low)",
-    ),
 }

@@ -909,7 +909,7 @@ def _specs() -> list[Spec]:
         )
     )
     orbit = {
-        "angular_speed": Real(3.0, 0.0, include_low=False),
+        "angular_speed": Real(3.0, 0.0),  # 0 is the ball at rest
         "string_length": Real(0.2, 0.0, include_low=False),
         "drag": Real(0.02, 0.0),
         "ball_mass": Real(0.1, 0.0, include_low=False),
@@ -919,7 +919,7 @@ def _specs() -> list[Spec]:
         Spec(
             "sim.conical_pendulum_orbit",
             sim.conical_pendulum_orbit,
-            {"ball_radius": Real(0.1, 0.0, include_low=False)} | orbit,
+            {"ball_radius": Real(0.1, 0.0)} | orbit,  # radius 0: the ball on the axis
             call=lambda **kw: _no_fold(sim.conical_pendulum_orbit(**kw)),
         )
     )
@@ -956,7 +956,10 @@ def _specs() -> list[Spec]:
             Spec(
                 f"sim.KinematicModel.{meth}",
                 getattr(km, meth),
-                {"q": q7},
+                # forward_kinematics also takes a batch of postures (n, 7)
+                {"q": Arr(HOME, ndim=(1, 2), fixed_axes=(0,), data=False)}
+                if meth == "forward_kinematics"
+                else {"q": q7},
                 call=lambda meth=meth, **kw: getattr(_kin(), meth)(**kw),
             )
         )
@@ -988,7 +991,8 @@ def _specs() -> list[Spec]:
         Spec(
             "sim.ConicalPendulumModel",
             sim.ConicalPendulumModel,
-            {"model": Fixed(_kin()), "centre": centre} | orbit,
+            # the speed is signed (its sign is the sense of rotation; 0 the hanging ball)
+            {"model": Fixed(_kin()), "centre": centre} | orbit | {"angular_speed": Real(3.0)},
             call=lambda **kw: sim.ConicalPendulumModel(**kw).position_and_jacobian(HOME),
         )
     )
@@ -1074,7 +1078,7 @@ def _specs() -> list[Spec]:
         "shape": Opt("circle", ("figure_eight", "circle", "trefoil")),
         "period": Real(4.0, 0.0, include_low=False),
         "centre": centre,
-        "size": Real(0.1, 0.0, include_low=False),
+        "size": Real(0.1, 0.0),  # size 0 holds the centre
         "plane": Opt("xy", ("xy", "xz", "yz")),
         "ramp_in": Real(0.5, 0.0),
         "start_period": Fixed(None),
