@@ -21,10 +21,21 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         "npml.envs needs gymnasium: install npml with the 'sim' extra (pip install 'npml[sim]')."
     ) from exc
 
-__all__ = ["ENVIRONMENTS", "register_environments"]
+__all__ = [
+    "ENVIRONMENTS",
+    "LinearQuadraticEnv",
+    "MazeEnv",
+    "PendulumSwingUpEnv",
+    "register_environments",
+]
 
 #: id -> (entry point, max_episode_steps).  Each family adds its environments here.
 ENVIRONMENTS: dict[str, tuple[str, int | None]] = {}
+
+# --- reinforcement learning (npml.rl, report §2) ---
+ENVIRONMENTS["npml/Maze-v0"] = ("npml.envs._maze:MazeEnv", 200)
+ENVIRONMENTS["npml/LinearQuadratic-v0"] = ("npml.envs._lq:LinearQuadraticEnv", 30)
+ENVIRONMENTS["npml/PendulumSwingUp-v0"] = ("npml.envs._swingup:PendulumSwingUpEnv", 200)
 
 
 def register_environments() -> None:
@@ -35,3 +46,7 @@ def register_environments() -> None:
 
 
 register_environments()
+
+from ._lq import LinearQuadraticEnv  # noqa: E402  (after the registry, which they do not need)
+from ._maze import MazeEnv  # noqa: E402
+from ._swingup import PendulumSwingUpEnv  # noqa: E402

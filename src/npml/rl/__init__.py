@@ -1,24 +1,36 @@
-"""GP- and kernel-based approximate reinforcement learning (report §2).
+"""GP- and kernel-based approximate reinforcement learning (report §2), on any gymnasium task.
 
-So far: policy gradients with GP action values and GP-scaled exploration (§2.2,
-:class:`GPPolicyGradient`), Gibbs exploration guided by the GP (eq. 2,
-:class:`GibbsExplorationPolicy`), kernel least-squares temporal differences with ALD
-sparsification and the O(m^2) per-transition updates of §2.5 (:class:`KernelLSTD`), GP
-regression with the shortest-path manifold kernel of §2.3 (:class:`ShortestPathGPRegressor`),
-and a
-linear-quadratic task whose policy values and returns are known exactly
-(:class:`LinearQuadraticTask`), the oracle of the tests and of ``npml reproduce rl``.
+Data: :func:`collect_rollouts` runs a policy in a gymnasium environment (or a vectorised
+one) into :class:`Transitions`, the container every learner here reads.
+
+Policies with analytic score functions and one flat parameter vector:
+:class:`LinearGaussianPolicy` (linear in :class:`RBFFeatures` or the state),
+:class:`RBFNetworkPolicy`, :class:`SoftmaxPolicy` (discrete actions).
+
+Policy search (§2.2): :class:`GPPolicyGradient` — Monte-Carlo (eq. 3), GP action values
+(eq. 4), cross-fitted GP baselines, the all-action gradient and Bayesian quadrature (npml's
+extensions), the GP-variance exploration of eq. (1); :class:`GibbsExplorationPolicy`
+(eq. 2); :class:`PolicyGradientLearner`, the loop that learns on an environment.
+
+Value learning (§2.5): :class:`KernelLSTD` (ALD sparsification and the one-pass updates of
+eqs. 10-11, optional Laplacian admission/replacement on a k-NN or eSIG graph),
+:class:`KernelRLSTD` (the bounded one-pass alternative: recursive LSTD in the ALD
+coordinates of the dictionary), :func:`batch_lstd`.
+
+Manifold kernels (§2.3): :class:`ShortestPathGPRegressor` (batch) and
+:class:`OnlineShortestPathGraph` (the ε-graph grown on line with temporal edges, both
+new-point rules of the report).
+
+Oracle: :class:`LinearQuadraticTask`, whose values, returns, action values and gradients
+are known in closed form.
 """
 
+from ._data import Transitions, collect_rollouts, returns_to_go
 from ._klstd import KernelLSTD, batch_lstd
 from ._lqr import LinearQuadraticTask
 from ._manifold import ShortestPathGPRegressor
-from ._policy_gradient import (
-    GibbsExplorationPolicy,
-    GPPolicyGradient,
-    LinearGaussianPolicy,
-    returns_to_go,
-)
+from ._policies import LinearGaussianPolicy, RBFFeatures, RBFNetworkPolicy, SoftmaxPolicy
+from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient
 
 __all__ = [
     "GPPolicyGradient",
@@ -26,7 +38,12 @@ __all__ = [
     "KernelLSTD",
     "LinearGaussianPolicy",
     "LinearQuadraticTask",
+    "RBFFeatures",
+    "RBFNetworkPolicy",
     "ShortestPathGPRegressor",
+    "SoftmaxPolicy",
+    "Transitions",
     "batch_lstd",
+    "collect_rollouts",
     "returns_to_go",
 ]

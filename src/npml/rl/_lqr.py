@@ -17,6 +17,8 @@ import numpy as np
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 from sklearn.utils import check_random_state
 
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+
 __all__ = ["LinearQuadraticTask"]
 
 
@@ -33,21 +35,48 @@ class LinearQuadraticTask:
     noise_std : float, default=0.01
         Standard deviation of the process noise w (isotropic).
     discount : float, default=0.95
+    reward_noise_std : float, default=0.0
+        Standard deviation of zero-mean Gaussian noise added to each observed reward (it
+        changes no expected value: it only makes returns noisier, for variance studies).
     """
 
-    def __init__(self, A=None, B=None, Q=None, R=None, *, noise_std=0.01, discount=0.95):
+    def __init__(
+        self, A=None, B=None, Q=None, R=None, *, noise_std=0.01, discount=0.95,
+        reward_noise_std=0.0,
+    ):
         dt = 0.1
-        self.A = np.array([[1.0, dt], [0.0, 0.95]]) if A is None else np.asarray(A, float)
-        self.B = np.array([[0.0], [dt]]) if B is None else np.asarray(B, float)
+        self.B = (
+            np.array([[0.0], [dt]]) if B is None else check_array_arg(B, "B", ndim=2)
+        )
         d, p = self.B.shape
-        self.Q = np.eye(d) if Q is None else np.asarray(Q, float)
-        self.R = 0.1 * np.eye(p) if R is None else np.asarray(R, float)
-        self.noise_std = float(noise_std)
-        self.discount = float(discount)
-        if self.A.shape != (d, d) or self.Q.shape != (d, d) or self.R.shape != (p, p):
-            raise ValueError("A (d, d), B (d, p), Q (d, d) and R (p, p) have inconsistent shapes.")
-        if not 0 <= self.discount < 1:
-            raise ValueError(f"discount must be in [0, 1); got {discount}.")
+        self.A = (
+            np.array([[1.0, dt], [0.0, 0.95]])
+            if A is None
+            else check_array_arg(A, "A", shape=(d, d))
+        )
+        self.Q = np.eye(d) if Q is None else check_array_arg(Q, "Q", shape=(d, d))
+        self.R = 0.1 * np.eye(p) if R is None else check_array_arg(R, "R", shape=(p, p))
+        self.noise_std = check_scalar_arg(noise_std, "noise_std", low=0.0)
+        self.discount = check_scalar_arg(
+            discount, "discount", low=0.0, high=1.0, include_high=False
+        )
+        self.reward_noise_std = check_scalar_arg(reward_noise_std, "reward_noise_std", low=0.0)
+
+    def __repr__(self) -> str:
+        return (
+            f"LinearQuadraticTask(n_states={self.n_states}, n_actions={self.n_actions}, "
+            f"noise_std={self.noise_std:g}, discount={self.discount:g}, "
+            f"reward_noise_std={self.reward_noise_std:g})"
+        )
+
+    def _gain(self, K) -> np.ndarray:
+        K = check_array_arg(K, "K", ndim=(1, 2))
+        if K.size != self.n_actions * self.n_states:
+            raise ValueError(
+                f"K must have shape ({self.n_actions}, {self.n_states}) (n_actions, n_states); "
+                f"got {K.shape}."
+            )
+        return K.reshape(self.n_actions, self.n_states)
 
     @property
     def n_states(self) -> int:
@@ -59,7 +88,8 @@ class LinearQuadraticTask:
 
     def value_matrix(self, K, action_std: float = 0.0) -> tuple[np.ndarray, float]:
         """``(P, c)`` of the exact value ``V(s) = -s^T P s - c`` of the policy ``a = K s + e``."""
-        K = np.asarray(K, float).reshape(self.n_actions, self.n_states)
+        K = self._gain(K)
+        action_std = check_scalar_arg(action_std, "action_std", low=0.0)
         closed = self.A + self.B @ K
         if np.max(np.abs(np.linalg.eigvals(np.sqrt(self.discount) * closed))) >= 1:
             raise ValueError("the policy's discounted closed loop is unstable: V is infinite.")
@@ -68,6 +98,69 @@ class LinearQuadraticTask:
         Sn = self.B @ Sa @ self.B.T + self.noise_std**2 * np.eye(self.n_states)
         c = (np.trace(self.R @ Sa) + self.discount * np.trace(P @ Sn)) / (1 - self.discount)
         return P, float(c)
+
+    def finite_horizon_values(
+        self, K, *, horizon: int, action_std: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(P_t, c_t)`` for t = 0..horizon: ``V_t(s) = -s^T P_t s - c_t`` with H - t steps left.
+
+        ``P_H = 0``, ``P_t = Q + K^T R K + gamma (A + B K)^T P_{t+1} (A + B K)``,
+        ``c_t = tr(R Sigma_a) + gamma (tr(P_{t+1} Sigma_n) + c_{t+1})``.
+
+        Returns
+        -------
+        P : ndarray of shape (horizon + 1, n_states, n_states)
+        c : ndarray of shape (horizon + 1,)
+        """
+        K = self._gain(K)
+        horizon = check_int_arg(horizon, "horizon", low=1)
+        action_std = check_scalar_arg(action_std, "action_std", low=0.0)
+        closed = self.A + self.B @ K
+        Sa = action_std**2 * np.eye(self.n_actions)
+        Sn = self.B @ Sa @ self.B.T + self.noise_std**2 * np.eye(self.n_states)
+        stage = self.Q + K.T @ self.R @ K
+        P = np.zeros((horizon + 1, self.n_states, self.n_states))
+        c = np.zeros(horizon + 1)
+        for t in range(horizon - 1, -1, -1):
+            P[t] = stage + self.discount * closed.T @ P[t + 1] @ closed
+            c[t] = np.trace(self.R @ Sa) + self.discount * (np.trace(P[t + 1] @ Sn) + c[t + 1])
+        return P, c
+
+    def action_value(
+        self, S, A, steps, K, *, horizon: int, action_std: float = 0.0
+    ) -> np.ndarray:
+        """Exact finite-horizon ``Q_t(s, a)``: reward now, then the policy until the horizon.
+
+        ``Q_t(s, a) = r(s, a) + gamma E[V_{t+1}(A s + B a + w)]``.
+
+        Parameters
+        ----------
+        S : array-like of shape (n, n_states)
+        A : array-like of shape (n, n_actions)
+        steps : array-like of int, shape (n,)
+            Time index t of each pair (0 <= t < horizon).
+        K, horizon, action_std
+            The policy ``a = K s + action_std e`` followed afterwards, and the horizon.
+
+        Returns
+        -------
+        Q : ndarray of shape (n,)
+        """
+        S = check_array_arg(S, "S", shape=(None, self.n_states))
+        A = check_array_arg(A, "A", shape=(S.shape[0], self.n_actions))
+        steps = np.asarray(steps)
+        if steps.shape != (S.shape[0],) or steps.dtype.kind not in "iu":
+            raise ValueError("steps must hold one integer time index per row of S.")
+        P, c = self.finite_horizon_values(K, horizon=horizon, action_std=action_std)
+        if steps.size and (steps.min() < 0 or steps.max() >= horizon):
+            raise ValueError(f"steps must lie in [0, horizon={horizon}).")
+        r = -(np.einsum("ni,ij,nj->n", S, self.Q, S) + np.einsum("ni,ij,nj->n", A, self.R, A))
+        m = S @ self.A.T + A @ self.B.T
+        Pn = P[steps + 1]
+        ev = -np.einsum("ni,nij,nj->n", m, Pn, m) - self.noise_std**2 * np.einsum(
+            "nii->n", Pn
+        ) - c[steps + 1]
+        return r + self.discount * ev
 
     def expected_return(
         self, K, *, horizon: int, action_std: float = 0.0, start_std: float = 1.0
@@ -78,18 +171,9 @@ class LinearQuadraticTask:
         ``P_t = Q + K^T R K + gamma (A + B K)^T P_{t+1} (A + B K)`` and
         ``c_t = tr(R Sigma_a) + gamma (tr(P_{t+1} Sigma_n) + c_{t+1})``.
         """
-        K = np.asarray(K, float).reshape(self.n_actions, self.n_states)
-        closed = self.A + self.B @ K
-        Sa = action_std**2 * np.eye(self.n_actions)
-        Sn = self.B @ Sa @ self.B.T + self.noise_std**2 * np.eye(self.n_states)
-        stage = self.Q + K.T @ self.R @ K
-        P, c = np.zeros((self.n_states, self.n_states)), 0.0
-        for _ in range(horizon):
-            P, c = (
-                stage + self.discount * closed.T @ P @ closed,
-                np.trace(self.R @ Sa) + self.discount * (np.trace(P @ Sn) + c),
-            )
-        return float(-(start_std**2) * np.trace(P) - c)
+        start_std = check_scalar_arg(start_std, "start_std", low=0.0)
+        P, c = self.finite_horizon_values(K, horizon=horizon, action_std=action_std)
+        return float(-(start_std**2) * np.trace(P[0]) - c[0])
 
     def expected_return_gradient(
         self, K, *, horizon: int, action_std: float = 0.0, start_std: float = 1.0, eps: float = 1e-5
@@ -100,7 +184,7 @@ class LinearQuadraticTask:
         -------
         grad : ndarray of shape (n_actions, n_states)
         """
-        K = np.asarray(K, float).reshape(self.n_actions, self.n_states)
+        K = self._gain(K)
         grad = np.empty_like(K)
         for idx in np.ndindex(*K.shape):
             step = np.zeros_like(K)
@@ -127,7 +211,7 @@ class LinearQuadraticTask:
     def value(self, S, K, action_std: float = 0.0) -> np.ndarray:
         """Exact values of states ``S`` (n, d) under ``a = K s + e``."""
         P, c = self.value_matrix(K, action_std)
-        S = np.atleast_2d(np.asarray(S, float))
+        S = check_array_arg(np.atleast_2d(S), "S", shape=(None, self.n_states))
         return -np.einsum("ni,ij,nj->n", S, P, S) - c
 
     def rollouts(
@@ -152,13 +236,19 @@ class LinearQuadraticTask:
             if isinstance(random_state, np.random.Generator)
             else check_random_state(random_state)
         )
-        K = np.asarray(K, float).reshape(self.n_actions, self.n_states)
+        K = self._gain(K)
+        n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
+        horizon = check_int_arg(horizon, "horizon", low=1)
+        action_std = check_scalar_arg(action_std, "action_std", low=0.0)
+        start_std = check_scalar_arg(start_std, "start_std", low=0.0)
         S, Acts, Rw, Sn = [], [], [], []
         for _ in range(n_episodes):
             s = rng.normal(scale=start_std, size=self.n_states)
             for _ in range(horizon):
                 a = K @ s + action_std * rng.standard_normal(self.n_actions)
                 r = -(s @ self.Q @ s + a @ self.R @ a)
+                if self.reward_noise_std:
+                    r += self.reward_noise_std * rng.standard_normal()
                 s_next = (
                     self.A @ s + self.B @ a + self.noise_std * rng.standard_normal(self.n_states)
                 )

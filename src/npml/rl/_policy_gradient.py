@@ -1,111 +1,160 @@
 """Policy gradients with a GP action-value estimate (report §2.2, eqs. 1, 3 and 4).
 
-For a parametric stochastic policy ``pi_theta(a | s)`` the likelihood-ratio estimate of the
-gradient of ``J = E[sum_t gamma^t r_t]`` from N roll-outs of H steps is
+For a stochastic policy ``pi_theta(a | s)`` the likelihood-ratio estimate of the gradient of
+``J = E[sum_t gamma^t r_t]`` from N roll-outs is
 
-    g = (1/N) sum_tau sum_t gamma^t grad log pi(a_t | s_t) * G_t,                  (eq. 3)
+    g = (1/N) sum_tau sum_t gamma^t grad log pi(a_t | s_t) * (Q_t - b(s_t)),
 
-with the discounted return-to-go ``G_t = sum_{i >= 0} gamma^i r_{t+i}``.  ``G_t`` is one noisy
-sample of ``Q(s_t, a_t)``; the report replaces it by the posterior mean of a GP fitted to the
-pairs ``((s_t, a_t), G_t)`` (eq. 4), which pools the returns of nearby state-action pairs
-and lowers the variance of g.  The report's eqs. (3)-(4) omit the ``gamma^t`` weight; without
-it the estimate is biased for the discounted objective (it weights late steps as much as
-early ones), so npml includes it (``state_discount=False`` gives the report's form).
+with ``Q_t`` one of (``estimator=``):
 
-The GP exploration rule of eq. (1), ``sigma^2 = lambda * var_GP(s, c(s))``, is available as
-:meth:`GPPolicyGradient.exploration_std`: the policy explores more where the Q model is
-uncertain; the Gibbs exploration of eq. (2) is :class:`GibbsExplorationPolicy`.
+* ``"mc"`` — the discounted return-to-go ``G_t`` (eq. 3);
+* ``"gp"`` — the posterior mean of a GP fitted to the pairs ``((s_t, a_t), G_t)`` (eq. 4);
+* ``"oracle"`` — a known ``Q(s, a)`` (``q_function=``; the exact Q of the linear-quadratic
+  task): the best any action-value estimate evaluated at the sampled actions can do.
+
+npml's extensions, not in the report (stated as such on the page):
+
+* ``"all-action"`` — the Gaussian policy integrated against the GP in closed form,
+  ``(1/N) sum_t gamma^t d/dtheta E_{a ~ pi(.|s_t)}[Q_GP(s_t, a)]``: no score-function noise
+  at all (the "expected" / all-action policy gradient; with a product kernel over states
+  and actions the integral of a Gaussian against the RBF action kernel is Gaussian again).
+* ``"bq"`` — Bayesian quadrature, Model 1 of Ghavamzadeh & Engel (NIPS 2007): a GP on
+  ``R(xi) grad log P(xi)`` over whole paths with the quadratic Fisher kernel
+  ``(1 + u_i^T G^-1 u_j)^2``, posterior mean ``Y (K + s^2 I)^-1 z``, ``z_i = 1 + u_i^T G^-1
+  u_i``, G the Fisher information estimated from the paths' scores ``u``.
+
+Baselines ``b(s)`` (``baseline=``): ``"mean"`` (the batch's mean return: a constant,
+unbiased), ``"gp"`` (``V_GP(s) = E_a Q_GP(s, a)`` from the same GP: biased, it is fitted on
+the same actions) and ``"crossfit"`` (``V_GP`` from GPs fitted on the *other* episodes, in
+``n_folds`` folds: independent of each episode's actions, so unbiased).
+
+The GP of Q reads ``z = [(s - mean_s) / std_s, (a - mu(s)) / std]`` — the state standardised,
+the action as the exploration noise in units of the policy's std — with an ARD RBF kernel
+(one length scale per state and per action dimension, the action ones bounded to
+[0.3, 10] std so the fit cannot declare the action irrelevant) and standardised targets.
+The report's eqs. (3)-(4) omit the ``gamma^t`` weight; without it the estimate is biased
+for the discounted objective, so npml includes it (``state_discount=False``: as printed).
+
+The exploration rule of eq. (1), ``sigma^2 = lambda var_GP(s, c(s))``, is
+:meth:`GPPolicyGradient.exploration_std`; the Gibbs exploration of eq. (2) is
+:class:`GibbsExplorationPolicy`.
 """
 
 from __future__ import annotations
 
+from numbers import Integral, Real
+from typing import Any, ClassVar
+
 import numpy as np
 from sklearn.base import clone
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, Sum, WhiteKernel
+from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 
 from ..gaussian_process import SparseOnlineGPRegressor
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+from ._base import ParamsMixin
+from ._data import Transitions, returns_to_go
 
-__all__ = ["GPPolicyGradient", "GibbsExplorationPolicy", "LinearGaussianPolicy", "returns_to_go"]
+__all__ = [
+    "GPPolicyGradient",
+    "GibbsExplorationPolicy",
+    "returns_to_go",
+]
 
 
-def returns_to_go(R, episode_length: int, discount: float) -> np.ndarray:
-    """Discounted returns-to-go ``G_t`` of consecutive equal-length episodes.
+def _rbf_expansion(model) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """``(basis, weights, amplitude, length_scales)`` of a GP mean ``sum_i w_i k(x, b_i)``.
 
-    Parameters
-    ----------
-    R : array-like of shape (n_episodes * episode_length,)
-    episode_length : int
-    discount : float
-
-    Returns
-    -------
-    G : ndarray of the same shape as R
+    Needs a fitted SparseOnlineGPRegressor, or a GaussianProcessRegressor without
+    ``normalize_y``, whose kernel is ``[ConstantKernel *] RBF [+ WhiteKernel]``.
     """
-    R = np.asarray(R, float).reshape(-1, episode_length)
-    G = np.empty_like(R)
-    acc = np.zeros(R.shape[0])
-    for t in range(episode_length - 1, -1, -1):
-        acc = R[:, t] + discount * acc
-        G[:, t] = acc
-    return G.ravel()
+    k = model.kernel_
+    if isinstance(k, Sum) and isinstance(k.k2, WhiteKernel):
+        k = k.k1
+    if isinstance(k, Product) and isinstance(k.k1, ConstantKernel) and isinstance(k.k2, RBF):
+        amp, rbf = float(k.k1.constant_value), k.k2
+    elif isinstance(k, RBF):
+        amp, rbf = 1.0, k
+    else:
+        raise ValueError(
+            "the closed forms (all-action gradient, GP baselines) need a Q model whose kernel "
+            f"is ConstantKernel * RBF; got {k!r}."
+        )
+    if hasattr(model, "basis_vectors_"):
+        B, w = model.basis_vectors_, np.ravel(model.alpha_)
+    elif hasattr(model, "X_train_") and not getattr(model, "normalize_y", False):
+        B, w = model.X_train_, np.ravel(model.alpha_)
+    else:
+        raise ValueError("the Q model must expose its kernel expansion (basis and weights).")
+    ls = np.broadcast_to(np.asarray(rbf.length_scale, float), (B.shape[1],))
+    return B, w, amp, ls
 
 
-class LinearGaussianPolicy:
-    """``a = K s + std * e`` with ``e ~ N(0, I)``: the parametrised controller of eq. (1).
-
-    Parameters
-    ----------
-    gain : array-like of shape (n_actions, n_states)
-    std : float
-        Exploration standard deviation.
-    """
-
-    def __init__(self, gain, std: float = 0.1):
-        self.gain = np.atleast_2d(np.asarray(gain, float))
-        self.std = float(std)
-        if self.std <= 0:
-            raise ValueError(f"std must be > 0; got {std}.")
-
-    def log_prob_gradient(self, S, A) -> np.ndarray:
-        """``d log pi(a | s) / d K`` for every pair, shape (n, n_actions, n_states)."""
-        S = np.atleast_2d(np.asarray(S, float))
-        A = np.asarray(A, float).reshape(S.shape[0], -1)
-        resid = (A - S @ self.gain.T) / self.std**2
-        return resid[:, :, None] * S[:, None, :]
-
-
-class GPPolicyGradient:
-    """Likelihood-ratio policy gradients with Monte-Carlo or GP action values (eqs. 3-4).
+class GPPolicyGradient(ParamsMixin):
+    """Likelihood-ratio policy gradients with Monte-Carlo, GP or exact action values.
 
     Parameters
     ----------
-    estimator : {"gp", "mc"}, default="gp"
-        ``"mc"``: the returns-to-go themselves (eq. 3); ``"gp"``: the posterior mean of a GP
-        fitted to them (eq. 4).
+    estimator : {"gp", "mc", "all-action", "bq", "oracle"}, default="gp"
+        See the module docstring: eq. (4), eq. (3), the closed-form all-action gradient,
+        Bayesian quadrature (Ghavamzadeh & Engel), or a known ``q_function``.
     regressor : regressor or None, default=None
-        The GP (cloned per call). ``None``: a sparse on-line GP (Csató-Opper, 200 basis
-        vectors) with an ARD RBF kernel whose hyperparameters are fitted by marginal
-        likelihood on a subsample, as in the report.
+        The GP of Q (cloned per fit).  ``None``: a sparse on-line GP (Csató–Opper,
+        ``capacity`` basis vectors) with ``ConstantKernel * RBF`` (ARD over state and action
+        inputs) whose hyperparameters are fitted by marginal likelihood on a subsample.
     discount : float, default=0.95
     state_discount : bool, default=True
-        Weight step t by ``gamma^t`` (the unbiased estimate of the discounted objective's
-        gradient); ``False`` is the report's eq. (3)-(4) as printed.
-    baseline : {None, "mean", "gp"}, default=None
-        Subtracted from the action values: nothing (the report's estimators), the batch
-        mean of the returns (a constant: unbiased), or the GP's value of the controller's
-        own action ``Q_GP(s, K s)`` (a state-dependent baseline, npml's extension: the GP
-        then estimates advantages).
+        Weight step t by ``gamma^t`` (unbiased for the discounted objective); ``False`` is
+        eqs. (3)-(4) as printed.
+    baseline : {None, "mean", "gp", "crossfit"}, default=None
+    n_folds : int, default=2
+        Folds (by episode) of the cross-fitted baseline.
     reuse : bool, default=False
         §2.1's re-use of the model: keep the GP between calls and stream each new batch into
-        it with ``partial_fit`` (the sparse on-line GP forgets by KL deletion at its capacity)
-        instead of fitting a new GP per batch.  Its targets are standardised with the first
-        batch's mean and spread.  Needs a regressor with ``partial_fit``.
+        it with ``partial_fit`` (targets standardised with the first batch's mean and
+        spread; needs a regressor with ``partial_fit``).
+    capacity : int, default=200
+        Basis vectors of the default GP.
+    bq_noise : float, default=0.1
+        Bayesian quadrature: noise variance relative to the mean diagonal of the kernel.
+    q_function : callable or None, default=None
+        ``q_function(S, A, steps) -> Q`` for ``estimator="oracle"``.
+    random_state : int, RandomState instance or None, default=0
+        Seeds the default GP's hyperparameter subsample.
 
     Attributes
     ----------
     q_model_ : fitted regressor
-        The GP of the last call (estimator or baseline "gp").
+        The GP of Q of the last call (estimators "gp"/"all-action", baselines "gp").
+    gradient_ : ndarray of shape (n_params,)
+        The last estimate (also returned by :meth:`gradient`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from npml.rl import GPPolicyGradient, LinearGaussianPolicy, LinearQuadraticTask
+    >>> task = LinearQuadraticTask()
+    >>> policy = LinearGaussianPolicy([[-0.5, -0.5]], std=0.3)
+    >>> S, A, R, _ = task.rollouts(policy.gain, n_episodes=10, horizon=30, action_std=0.3,
+    ...                            random_state=0)
+    >>> g = GPPolicyGradient("mc", baseline="mean").gradient(policy, S, A, R, 30)
+    >>> g.shape
+    (2,)
     """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "estimator": [StrOptions({"gp", "mc", "all-action", "bq", "oracle"})],
+        "regressor": [None, HasMethods(["fit", "predict"])],
+        "discount": [Interval(Real, 0, 1, closed="left")],
+        "state_discount": ["boolean"],
+        "baseline": [None, StrOptions({"mean", "gp", "crossfit"})],
+        "n_folds": [Interval(Integral, 2, None, closed="left")],
+        "reuse": ["boolean"],
+        "capacity": [Interval(Integral, 1, None, closed="left")],
+        "bq_noise": [Interval(Real, 0, None, closed="neither")],
+        "q_function": [None, callable],
+        "random_state": ["random_state"],
+    }
 
     def __init__(
         self,
@@ -115,104 +164,251 @@ class GPPolicyGradient:
         discount=0.95,
         state_discount=True,
         baseline=None,
+        n_folds=2,
         reuse=False,
+        capacity=200,
+        bq_noise=0.1,
+        q_function=None,
+        random_state=0,
     ):
         self.estimator = estimator
         self.regressor = regressor
         self.discount = discount
         self.state_discount = state_discount
         self.baseline = baseline
+        self.n_folds = n_folds
         self.reuse = reuse
+        self.capacity = capacity
+        self.bq_noise = bq_noise
+        self.q_function = q_function
+        self.random_state = random_state
 
-    def _regressor(self, n_inputs: int):
-        if self.regressor is not None:
-            return clone(self.regressor)
-        kernel = ConstantKernel(1.0) * RBF(np.ones(n_inputs))
+    # ------------------------------------------------------------------ the Q model
+    def default_regressor(self, n_states: int, n_actions: int) -> SparseOnlineGPRegressor:
+        """The default GP of Q on ``z = [standardised s, (a - mu(s)) / std]``."""
+        bounds = np.array([(1e-2, 1e2)] * n_states + [(0.3, 10.0)] * n_actions)
+        kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
+            np.r_[np.ones(n_states), 2.0 * np.ones(n_actions)], length_scale_bounds=bounds
+        )
         return SparseOnlineGPRegressor(
             kernel,
             alpha=0.1,
-            capacity=100,
+            capacity=self.capacity,
             tol=1e-3,
             optimizer="fmin_l_bfgs_b",
-            n_optimizer_samples=150,
-            random_state=0,
+            n_optimizer_samples=200,
+            random_state=self.random_state,
         )
 
-    def _fit_q(self, S, A, G) -> None:
-        Z = np.hstack([S, A])
-        if self.reuse and hasattr(self, "q_model_"):
-            mean, scale = self._q_scale
-            self.q_model_.partial_fit(Z, (G - mean) / scale)
-            return
-        mean, scale = float(np.mean(G)), float(np.std(G)) or 1.0
-        model = self._regressor(Z.shape[1])
+    def _inputs(self, policy, S, A, std) -> np.ndarray:
+        mean, scale = self._s_scale
+        sd = policy._std_for(S.shape[0], std)
+        return np.hstack([(S - mean) / scale, (A - policy.mean(S)) / sd])
+
+    def _new_model(self, d: int, p: int):
+        model = self.default_regressor(d, p) if self.regressor is None else clone(self.regressor)
         if self.reuse and not hasattr(model, "partial_fit"):
             raise ValueError("reuse=True needs a regressor with partial_fit (an on-line GP).")
-        self.q_model_ = model.fit(Z, (G - mean) / scale)
-        self._q_scale = (mean, scale)
+        return model
 
-    def _q(self, S, A) -> np.ndarray:
-        mean, scale = self._q_scale
-        return mean + scale * self.q_model_.predict(np.hstack([S, A]))
+    def _fit_q(self, policy, S, A, G, std) -> tuple[Any, tuple[float, float]]:
+        """Fit (or, with reuse, update) the GP of Q on these pairs; returns (model, y-scale)."""
+        if self.reuse and hasattr(self, "q_model_"):
+            Z = self._inputs(policy, S, A, std)
+            mean, scale = self._q_scale
+            self.q_model_.partial_fit(Z, (G - mean) / scale)
+            return self.q_model_, self._q_scale
+        if not (self.reuse and hasattr(self, "_s_scale")):
+            self._s_scale = (S.mean(0), np.where(S.std(0) > 0, S.std(0), 1.0))
+        Z = self._inputs(policy, S, A, std)
+        mean, scale = float(np.mean(G)), float(np.std(G)) or 1.0
+        model = self._new_model(S.shape[1], A.shape[1]).fit(Z, (G - mean) / scale)
+        return model, (mean, scale)
 
-    def action_values(self, S, A, G, policy=None) -> np.ndarray:
-        """The (baselined) action values multiplying the score: eq. (3) or eq. (4)."""
-        if self.estimator not in ("gp", "mc"):
-            raise ValueError(f"estimator must be 'gp' or 'mc'; got {self.estimator!r}.")
-        if self.baseline not in (None, "mean", "gp"):
-            raise ValueError(f"baseline must be None, 'mean' or 'gp'; got {self.baseline!r}.")
-        G = np.asarray(G, float)
-        if self.estimator == "gp" or self.baseline == "gp":
-            self._fit_q(S, A, G)
-        Q = G if self.estimator == "mc" else self._q(S, A)
-        if self.baseline == "mean":
-            Q = Q - G.mean()
-        elif self.baseline == "gp":
-            if policy is None:
-                raise ValueError("baseline='gp' needs the policy (its controller's actions).")
-            Q = Q - self._q(S, S @ policy.gain.T)
-        return Q
+    @staticmethod
+    def _q_values(model, yscale, Z) -> np.ndarray:
+        return yscale[0] + yscale[1] * np.asarray(model.predict(Z)).ravel()
 
-    def gradient(self, policy: LinearGaussianPolicy, S, A, R, episode_length: int):
-        """The policy-gradient estimate from consecutive equal-length roll-outs.
+    @staticmethod
+    def _integrated(model, yscale, Zs: np.ndarray, p: int, grad: bool):
+        """``E_a Q_GP(s, a)`` under the policy (``grad=False``) or its derivative with respect
+        to the policy mean in units of std, shape (n, p) (``grad=True``).
+
+        With ``u = (a - mu0(s)) / std ~ N(m, I)`` and the RBF action factor
+        ``exp(-|u - b|^2 / 2 l^2)``: ``E = prod_k (l_k^2 / (l_k^2 + 1))^(1/2)
+        exp(-(m_k - b_k)^2 / (2 (l_k^2 + 1)))``, evaluated (with its m-derivative) at m = 0.
+        """
+        B, w, amp, ls = _rbf_expansion(model)
+        d = Zs.shape[1]
+        ls_s, ls_a = ls[:d], ls[d:]
+        diff = (Zs[:, None, :] - B[None, :, :d]) / ls_s
+        Ks = np.exp(-0.5 * np.einsum("nmd,nmd->nm", diff, diff))
+        v = ls_a**2 + 1.0
+        Ia = np.prod(np.sqrt(ls_a**2 / v)) * np.exp(-0.5 * ((B[:, d:] ** 2) / v).sum(1))
+        Kw = Ks * (amp * w * Ia)[None, :]
+        if not grad:
+            return yscale[0] + yscale[1] * Kw.sum(1)
+        return yscale[1] * Kw @ (B[:, d:] / v)
+
+    # ------------------------------------------------------------------ the estimate
+    def _data(self, data, A, R, episode_length) -> Transitions:
+        if isinstance(data, Transitions):
+            if A is not None or R is not None or episode_length is not None:
+                raise ValueError("pass either a Transitions or the arrays S, A, R, episode_length.")
+            return data
+        if A is None or R is None or episode_length is None:
+            raise ValueError(
+                "gradient needs a Transitions, or the arrays S, A, R and episode_length."
+            )
+        S = check_array_arg(data, "S", ndim=2)
+        R = check_array_arg(R, "R", ndim=1)
+        L = check_int_arg(episode_length, "episode_length", low=1)
+        if S.shape[0] != R.shape[0] or S.shape[0] % L:
+            raise ValueError(
+                f"S ({S.shape[0]} rows) and R ({R.shape[0]}) must hold whole episodes of "
+                f"episode_length={L} steps."
+            )
+        return Transitions.from_arrays(S, A, R, episode_length=L)
+
+    def gradient(self, policy, data, A=None, R=None, episode_length=None, *, std=None):
+        """The policy-gradient estimate from the roll-outs of ``policy``.
 
         Parameters
         ----------
-        policy : LinearGaussianPolicy
-            The policy that generated the roll-outs.
-        S, A : ndarray of shapes (n, n_states), (n, n_actions)
-        R : ndarray of shape (n,)
-        episode_length : int
+        policy : LinearGaussianPolicy, RBFNetworkPolicy or SoftmaxPolicy
+            The policy that generated the roll-outs (its ``theta`` is differentiated).
+        data : Transitions or array-like of shape (n, n_states)
+            The roll-outs, or the states ``S`` of consecutive equal-length episodes (then
+            ``A``, ``R`` and ``episode_length`` are needed too).
+        A, R, episode_length : optional
+            Actions (n, n_actions), rewards (n,) and the episode length, with array ``S``.
+        std : array-like, optional
+            Per-state exploration std used when acting (eq. 1), if not the policy's own.
 
         Returns
         -------
-        grad : ndarray of shape (n_actions, n_states)
+        grad : ndarray of shape (n_params,)
         """
-        if not 0 <= self.discount < 1:
-            raise ValueError(f"discount must be in [0, 1); got {self.discount!r}.")
-        S = np.asarray(S, float)
-        A = np.asarray(A, float).reshape(S.shape[0], -1)
-        R = np.asarray(R, float)
-        if S.shape[0] % episode_length or R.shape[0] != S.shape[0]:
-            raise ValueError("S, A and R must hold whole episodes of episode_length steps.")
-        G = returns_to_go(R, episode_length, self.discount)
-        Qhat = self.action_values(S, A, G, policy)
-        weight = np.tile(self.discount ** np.arange(episode_length), S.shape[0] // episode_length)
-        if not self.state_discount:
-            weight = np.ones_like(weight)
-        score = policy.log_prob_gradient(S, A)
-        n_episodes = S.shape[0] // episode_length
-        return np.einsum("n,nij->ij", weight * Qhat, score) / n_episodes
+        self._validate_params()
+        data = self._data(data, A, R, episode_length)
+        discrete = not hasattr(policy, "mean_jacobian")
+        if discrete and (self.estimator in ("gp", "all-action") or self.baseline in ("gp",
+                                                                                    "crossfit")):
+            raise ValueError(
+                f"estimator={self.estimator!r} / baseline={self.baseline!r} need a Gaussian "
+                "policy (continuous actions); use 'mc' or 'bq' with a SoftmaxPolicy."
+            )
+        if self.estimator == "oracle" and self.q_function is None:
+            raise ValueError("estimator='oracle' needs q_function=callable(S, A, steps).")
+        gamma = float(self.discount)
+        S = data.states
+        Aa = data.actions if data.discrete else data.actions.reshape(len(data), -1)
+        G = data.returns_to_go(gamma)
+        weight = data.step_discounts(gamma) if self.state_discount else np.ones(len(data))
+        n_ep = data.n_episodes
+        if self.estimator == "bq":
+            grad = self._bq(policy, data, Aa, std)
+            self.gradient_ = grad
+            return grad
+        needs_q = self.estimator in ("gp", "all-action") or self.baseline == "gp"
+        if needs_q:
+            model, ys = self._fit_q(policy, S, Aa, G, std)
+            self.q_model_, self._q_scale = model, ys
+        base = np.zeros(len(data))
+        if self.baseline == "mean":
+            base[:] = G.mean()
+        elif self.baseline == "gp":
+            Zs = (S - self._s_scale[0]) / self._s_scale[1]
+            base = self._integrated(self.q_model_, self._q_scale, Zs, Aa.shape[1], grad=False)
+        elif self.baseline == "crossfit":
+            base = self._crossfit_baseline(policy, data, Aa, G, std)
+        if self.estimator == "all-action":
+            Zs = (S - self._s_scale[0]) / self._s_scale[1]
+            dq = self._integrated(self.q_model_, self._q_scale, Zs, Aa.shape[1], grad=True)
+            sd = policy._std_for(len(data), std)
+            J = policy.mean_jacobian(S)
+            grad = np.einsum("n,np,npk->k", weight, dq / sd, J) / n_ep
+            self.gradient_ = grad
+            return grad
+        if self.estimator == "mc":
+            Q = G
+        elif self.estimator == "gp":
+            Q = self._q_values(self.q_model_, self._q_scale, self._inputs(policy, S, Aa, std))
+        else:
+            Q = check_array_arg(
+                np.ravel(self.q_function(S, Aa, data.step)), "q_function(S, A, steps)",
+                shape=(len(data),),
+            )
+        score = (
+            policy.log_prob_gradient(S, Aa)
+            if discrete or std is None
+            else policy.log_prob_gradient(S, Aa, std=std)
+        )
+        grad = (weight * (Q - base)) @ score / n_ep
+        self.gradient_ = grad
+        return grad
 
-    def exploration_std(self, S, A, scale: float = 1.0) -> np.ndarray:
-        """Eq. (1): exploration std ``sqrt(lambda * var_GP(s, c(s)))`` from the last Q model.
+    def _crossfit_baseline(self, policy, data: Transitions, A, G, std) -> np.ndarray:
+        """``V_GP(s_t)`` from GPs fitted on the episodes of the other folds."""
+        k = int(self.n_folds)
+        if data.n_episodes < k:
+            raise ValueError(
+                f"baseline='crossfit' needs at least n_folds={k} episodes; got "
+                f"{data.n_episodes}."
+            )
+        fold = data.episode_index() % k
+        base = np.zeros(len(data))
+        S = data.states
+        saved = {a: getattr(self, a) for a in ("_s_scale",) if hasattr(self, a)}
+        for f in range(k):
+            train = fold != f
+            self._s_scale = (S[train].mean(0), np.where(S[train].std(0) > 0, S[train].std(0), 1.0))
+            sd = std
+            if std is not None and np.ndim(std) > 0 and np.shape(std)[0] == len(data):
+                sd = np.asarray(std)[train]
+            Z = self._inputs(policy, S[train], A[train], sd)
+            mean, scale = float(G[train].mean()), float(G[train].std()) or 1.0
+            model = (
+                self.default_regressor(S.shape[1], A.shape[1])
+                if self.regressor is None
+                else clone(self.regressor)
+            ).fit(Z, (G[train] - mean) / scale)
+            Zs = (S[~train] - self._s_scale[0]) / self._s_scale[1]
+            base[~train] = self._integrated(model, (mean, scale), Zs, A.shape[1], grad=False)
+        self.__dict__.update(saved)
+        return base
+
+    def _bq(self, policy, data: Transitions, A, std) -> np.ndarray:
+        """Bayesian quadrature, Model 1 of Ghavamzadeh & Engel (quadratic Fisher kernel)."""
+        score = policy.log_prob_gradient(data.states, A) if std is None else (
+            policy.log_prob_gradient(data.states, A, std=std)
+        )
+        idx = data.episode_index()
+        M = data.n_episodes
+        U = np.zeros((M, score.shape[1]))
+        np.add.at(U, idx, score)  # path scores u(xi) = sum_t grad log pi(a_t | s_t)
+        Rp = data.episode_returns(float(self.discount))
+        Gf = U.T @ U / M
+        Gf[np.diag_indices_from(Gf)] += 1e-6 * max(np.trace(Gf) / Gf.shape[0], 1e-12)
+        F = U @ np.linalg.solve(Gf, U.T)
+        K = (1.0 + F) ** 2
+        z = 1.0 + np.diag(F)
+        noise = float(self.bq_noise) * float(np.mean(np.diag(K)))
+        c = np.linalg.solve(K + noise * np.eye(M), z)
+        return (Rp[:, None] * U).T @ c
+
+    def exploration_std(self, S, A=None, scale: float = 1.0, policy=None) -> np.ndarray:
+        """Eq. (1): exploration std ``sqrt(lambda var_GP(s, c(s)))`` from the last Q model.
 
         Parameters
         ----------
-        S, A : ndarray of shapes (n, n_states), (n, n_actions)
-            States and the controller's actions ``c(s)``.
+        S : array-like of shape (n, n_states)
+        A : ignored
+            Kept for compatibility: the GP reads the action as the deviation from the
+            controller's, which is zero at ``c(s)``.
         scale : float
-            lambda.
+            lambda (> 0).
+        policy : ignored
 
         Returns
         -------
@@ -220,51 +416,103 @@ class GPPolicyGradient:
         """
         if not hasattr(self, "q_model_"):
             raise ValueError("no Q model yet: call gradient (estimator='gp') first.")
-        _, std = self.q_model_.predict(np.hstack([S, A]), return_std=True)
-        return np.sqrt(scale) * std * self._q_scale[1]
+        scale = check_scalar_arg(scale, "scale", low=0.0, include_low=False)
+        S = check_array_arg(np.atleast_2d(S), "S", shape=(None, self._s_scale[0].size))
+        p = self.q_model_.n_features_in_ - S.shape[1]
+        Z = np.hstack([(S - self._s_scale[0]) / self._s_scale[1], np.zeros((S.shape[0], p))])
+        _, sd = self.q_model_.predict(Z, return_std=True)
+        return np.sqrt(scale) * np.ravel(sd) * self._q_scale[1]
+
+    def q_function_(self, policy):
+        """``Q_GP(S, A)`` of the last Q model, as a callable (for eq. 2's Gibbs policy)."""
+        if not hasattr(self, "q_model_"):
+            raise ValueError("no Q model yet: call gradient (estimator='gp') first.")
+        model, ys = self.q_model_, self._q_scale
+        frozen = policy.copy()
+
+        def q(S, A):
+            S = np.atleast_2d(np.asarray(S, float))
+            A = np.asarray(A, float).reshape(S.shape[0], -1)
+            return self._q_values(model, ys, self._inputs(frozen, S, A, None))
+
+        return q
 
 
 class GibbsExplorationPolicy:
     """Eq. (2): explore with ``pi(a | s) ∝ exp(beta E(s, a))`` around the controller's action.
 
-    ``E(s, a) = Q~(s, a) exp(-||a - c(s)||^2 / (2 sigma_e^2))`` with ``c(s) = K s`` and
-    ``Q~`` the action-value model shifted to be non-negative over the candidate actions of
+    ``E(s, a) = Q~(s, a) exp(-||a - c(s)||^2 / (2 sigma_e^2))`` with ``c(s)`` the controller
+    and ``Q~`` the action-value model shifted to be non-negative over the candidate actions of
     each state: the report's multiplicative penalty assumes ``Q >= 0`` — with costs
     (``Q < 0``) it would favour the actions *farthest* from ``c(s)``.  Actions are drawn
     from a grid of ``n_candidates`` values within ``width * sigma_e`` of ``c(s)`` (one action
-    dimension).
+    dimension).  ``beta`` is an inverse temperature on ``E`` in units of the per-state range
+    of ``Q`` over the grid when ``normalize=True`` (so one ``beta`` fits any reward scale).
 
     Parameters
     ----------
     q_model : callable
         ``q_model(S, A) -> Q`` for arrays of shapes (n, n_states), (n, 1).
-    gain : array-like of shape (1, n_states)
+    controller : array-like of shape (1, n_states), or a policy with ``mean(S)``
+        ``c(s)``: a linear gain ``K`` (``c(s) = K s``) or any npml Gaussian policy.
     beta : float, default=1.0
         Inverse temperature: 0 samples the grid uniformly, large values take the argmax.
     sigma_e : float, default=0.3
     n_candidates : int, default=41
     width : float, default=3.0
+    normalize : bool, default=False
+        Divide ``Q~`` by its per-state range over the grid.
     """
 
-    def __init__(self, q_model, gain, *, beta=1.0, sigma_e=0.3, n_candidates=41, width=3.0):
+    def __init__(self, q_model, controller, *, beta=1.0, sigma_e=0.3, n_candidates=41,
+                 width=3.0, normalize=False):
+        if not callable(q_model):
+            raise ValueError(f"q_model must be callable(S, A) -> Q; got {q_model!r}.")
         self.q_model = q_model
-        self.gain = np.atleast_2d(np.asarray(gain, float))
-        if self.gain.shape[0] != 1:
-            raise ValueError("GibbsExplorationPolicy supports one action dimension.")
-        if beta < 0 or sigma_e <= 0 or n_candidates < 2 or width <= 0:
-            raise ValueError("need beta >= 0, sigma_e > 0, n_candidates >= 2, width > 0.")
-        self.beta, self.sigma_e = float(beta), float(sigma_e)
-        self.n_candidates, self.width = int(n_candidates), float(width)
+        if hasattr(controller, "mean"):
+            if getattr(controller, "n_actions", 1) != 1:
+                raise ValueError("GibbsExplorationPolicy supports one action dimension.")
+            self.controller = controller
+            self.gain = None
+        else:
+            gain = check_array_arg(np.atleast_2d(controller), "gain", ndim=2)
+            if gain.shape[0] != 1:
+                raise ValueError("GibbsExplorationPolicy supports one action dimension.")
+            self.gain = gain
+            self.controller = None
+        self.beta = check_scalar_arg(beta, "beta", low=0.0)
+        self.sigma_e = check_scalar_arg(sigma_e, "sigma_e", low=0.0, include_low=False)
+        self.n_candidates = check_int_arg(n_candidates, "n_candidates", low=2)
+        self.width = check_scalar_arg(width, "width", low=0.0, include_low=False)
+        self.normalize = bool(normalize)
+
+    def _c(self, S) -> np.ndarray:
+        if self.controller is not None:
+            return np.asarray(self.controller.mean(S), float).reshape(-1)
+        if S.shape[1] != self.gain.shape[1]:
+            raise ValueError(
+                f"S must have {self.gain.shape[1]} columns (the gain's); got shape {S.shape}."
+            )
+        return S @ self.gain[0]
 
     def candidates(self, S) -> tuple[np.ndarray, np.ndarray]:
         """Candidate actions (n, n_candidates) and their probabilities (n, n_candidates)."""
-        S = np.atleast_2d(np.asarray(S, float))
-        c = S @ self.gain[0]
+        S = check_array_arg(np.atleast_2d(S), "S", ndim=2)
+        c = self._c(S)
         offsets = np.linspace(-self.width, self.width, self.n_candidates) * self.sigma_e
         A = c[:, None] + offsets[None, :]
         n, m = A.shape
-        Q = np.asarray(self.q_model(np.repeat(S, m, axis=0), A.reshape(-1, 1))).reshape(n, m)
+        Q = np.asarray(self.q_model(np.repeat(S, m, axis=0), A.reshape(-1, 1)), float)
+        if Q.size != n * m or not np.all(np.isfinite(Q)):
+            raise ValueError(
+                "q_model must return one finite value per (state, action) pair; got "
+                + ("non-finite values" if Q.size == n * m else f"{Q.size} values for {n * m}")
+                + "."
+            )
+        Q = Q.reshape(n, m)
         Q = Q - Q.min(axis=1, keepdims=True)  # the shift that eq. (2) needs (Q >= 0)
+        if self.normalize:
+            Q = Q / np.maximum(Q.max(axis=1, keepdims=True), 1e-300)
         E = Q * np.exp(-0.5 * (offsets / self.sigma_e) ** 2)[None, :]
         logits = self.beta * E
         logits -= logits.max(axis=1, keepdims=True)

@@ -1,0 +1,170 @@
+"""A 2-D continuous maze with walls: ``npml/Maze-v0`` (report §2.3).
+
+A point moves in the unit square by steps of at most ``step_size`` in each coordinate; a
+move that would end inside a wall or outside the square leaves it where it was.  Every
+step costs 1 until the point is within ``goal_radius`` of the goal, so the optimal value is
+minus the number of steps along the shortest path around the walls: two states on either
+side of a wall are close in the plane but far in value — the discontinuity that §2.3's
+shortest-path kernel is for.  :meth:`MazeEnv.optimal_value` gives that value (Dijkstra on
+a fine grid), the oracle of ``npml reproduce rl``.
+
+Default layout: one wall ``[0.45, 0.55] x [0, 0.75]`` rising from the bottom, the goal at
+(0.9, 0.1) on its right, episodes starting at (0.1, 0.1) on its left (``start="fixed"``) or
+anywhere free (``start="uniform"``); 200 steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["MazeEnv"]
+
+_WALLS = ((0.45, 0.0, 0.55, 0.75),)
+
+
+class MazeEnv(gym.Env):
+    """Point robot in a unit square with rectangular walls, reward -1 per step.
+
+    Parameters
+    ----------
+    walls : sequence of (x0, y0, x1, y1)
+        Axis-aligned wall rectangles.
+    goal : (float, float), default=(0.9, 0.1)
+    goal_radius : float, default=0.07
+    step_size : float, default=0.05
+        Largest move per coordinate; actions in ``[-1, 1]^2`` are scaled by it.
+    start : {"fixed", "uniform"}, default="fixed"
+    start_position : (float, float), default=(0.1, 0.1)
+    action_noise : float, default=0.0
+        Std of Gaussian noise added to the (scaled) move.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
+
+    def __init__(
+        self,
+        walls: Sequence[Sequence[float]] = _WALLS,
+        goal: Sequence[float] = (0.9, 0.1),
+        goal_radius: float = 0.07,
+        step_size: float = 0.05,
+        start: str = "fixed",
+        start_position: Sequence[float] = (0.1, 0.1),
+        action_noise: float = 0.0,
+    ):
+        if start not in ("fixed", "uniform"):
+            raise ValueError(f"start must be 'fixed' or 'uniform'; got {start!r}.")
+        self.walls = np.asarray(walls, float).reshape(-1, 4)
+        self.goal = np.asarray(goal, float)
+        self.goal_radius = float(goal_radius)
+        self.step_size = float(step_size)
+        self.start = start
+        self.start_position = np.asarray(start_position, float)
+        self.action_noise = float(action_noise)
+        self.observation_space = gym.spaces.Box(0.0, 1.0, (2,), np.float64)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self._p = self.start_position.copy()
+        self._value_cache: tuple | None = None
+
+    def in_wall(self, P) -> np.ndarray:
+        """Which of the points ``P`` (n, 2) lie inside a wall, shape (n,)."""
+        P = np.atleast_2d(np.asarray(P, float))
+        w = self.walls
+        inside = (
+            (P[:, None, 0] >= w[None, :, 0])
+            & (P[:, None, 0] <= w[None, :, 2])
+            & (P[:, None, 1] >= w[None, :, 1])
+            & (P[:, None, 1] <= w[None, :, 3])
+        )
+        return inside.any(axis=1)
+
+    def sample_free(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` points drawn uniformly from the free space, shape (n, 2)."""
+        out = np.zeros((0, 2))
+        while len(out) < n:
+            P = rng.uniform(size=(2 * n, 2))
+            out = np.vstack([out, P[~self.in_wall(P)]])
+        return out[:n]
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if self.start == "uniform":
+            while True:
+                p = self.np_random.uniform(size=2)
+                far = np.linalg.norm(p - self.goal) > self.goal_radius
+                if far and not self.in_wall(p[None])[0]:
+                    break
+            self._p = p
+        else:
+            self._p = self.start_position.copy()
+        return self._p.copy(), {}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, float).reshape(2), -1.0, 1.0)
+        move = self.step_size * a
+        if self.action_noise:
+            move = move + self.action_noise * self.np_random.standard_normal(2)
+        new = self._p + move
+        if np.all((new >= 0.0) & (new <= 1.0)) and not self.in_wall(new[None])[0]:
+            self._p = new
+        done = bool(np.linalg.norm(self._p - self.goal) <= self.goal_radius)
+        return self._p.copy(), -1.0, done, False, {}
+
+    # ------------------------------------------------------------------ the oracle
+    def geodesic_distance(self, P, grid: int = 201) -> np.ndarray:
+        """Max-norm length of the shortest path from each point of ``P`` (n, 2) to the goal.
+
+        The agent's moves change each coordinate by at most ``step_size``, so the number of
+        steps to the goal is this length over ``step_size``.  Dijkstra on a ``grid x grid``
+        lattice of the free space with 8-neighbour edges (exact up to the lattice spacing).
+        """
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import dijkstra
+
+        if self._value_cache is None or self._value_cache[0] != grid:
+            xs = np.linspace(0.0, 1.0, grid)
+            cells = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
+            free = ~self.in_wall(cells)
+            index = -np.ones(len(cells), int)
+            index[free] = np.arange(free.sum())
+            ij = np.arange(grid * grid).reshape(grid, grid)
+            rows, cols, w = [], [], []
+            for dx, dy in [(1, 0), (0, 1), (1, 1), (1, -1)]:
+                j0, j1 = max(0, -dy), grid - max(0, dy)
+                a = ij[0 : grid - dx, j0:j1].ravel()
+                b = ij[dx:grid, j0 + dy : j1 + dy].ravel()
+                ok = free[a] & free[b]
+                rows.append(index[a[ok]])
+                cols.append(index[b[ok]])
+                # a move changes each coordinate by at most step_size: path length in the
+                # max-norm, so a diagonal lattice edge is as long as a straight one
+                w.append(np.full(ok.sum(), 1.0 / (grid - 1)))
+            G = sp.coo_matrix(
+                (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(free.sum(), free.sum()),
+            ).tocsr()
+            goal_cells = np.flatnonzero(
+                free & (np.linalg.norm(cells - self.goal, axis=1) <= self.goal_radius)
+            )
+            dist = dijkstra(G, directed=False, indices=index[goal_cells], min_only=True)
+            self._value_cache = (grid, dist, index, ij)
+        _, dist, index, ij = self._value_cache
+        P = np.atleast_2d(np.asarray(P, float))
+        i = np.clip(np.rint(P[:, 0] * (grid - 1)).astype(int), 0, grid - 1)
+        j = np.clip(np.rint(P[:, 1] * (grid - 1)).astype(int), 0, grid - 1)
+        k = index[ij[i, j]]
+        out = np.full(len(P), np.inf)
+        out[k >= 0] = dist[k[k >= 0]]
+        return out
+
+    def optimal_value(self, P, discount: float = 1.0) -> np.ndarray:
+        """Value of the shortest-path policy: ``-sum_{t<T} gamma^t``, T = steps to the goal.
+
+        ``T = ceil(geodesic distance / step_size)``, up to the lattice spacing.
+        """
+        T = np.ceil(self.geodesic_distance(P) / self.step_size)
+        if discount == 1.0:
+            return -T
+        return -(1 - discount**T) / (1 - discount)
