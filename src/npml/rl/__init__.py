@@ -26,9 +26,10 @@ are known in closed form.
 """
 
 from ._data import Transitions, collect_rollouts, returns_to_go
-from ._klstd import KernelLSTD, batch_lstd
+from ._klstd import KernelLSTD, KernelRLSTD, batch_lstd
 from ._lqr import LinearQuadraticTask
 from ._manifold import ShortestPathGPRegressor
+from ._proximity import proximity_graph
 from ._policies import LinearGaussianPolicy, RBFFeatures, RBFNetworkPolicy, SoftmaxPolicy
 from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient
 
@@ -36,6 +37,7 @@ __all__ = [
     "GPPolicyGradient",
     "GibbsExplorationPolicy",
     "KernelLSTD",
+    "KernelRLSTD",
     "LinearGaussianPolicy",
     "LinearQuadraticTask",
     "RBFFeatures",
@@ -45,5 +47,6 @@ __all__ = [
     "Transitions",
     "batch_lstd",
     "collect_rollouts",
+    "proximity_graph",
     "returns_to_go",
 ]
