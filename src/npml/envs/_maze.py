@@ -33,7 +33,7 @@ class MazeEnv(gym.Env):
     walls : sequence of (x0, y0, x1, y1)
         Axis-aligned wall rectangles.
     goal : (float, float), default=(0.9, 0.1)
-    goal_radius : float, default=0.07
+    goal_radius : float, default=0.1
     step_size : float, default=0.05
         Largest move per coordinate; actions in ``[-1, 1]^2`` are scaled by it.
     start : {"fixed", "uniform"}, default="fixed"
@@ -48,7 +48,7 @@ class MazeEnv(gym.Env):
         self,
         walls: Sequence[Sequence[float]] = _WALLS,
         goal: Sequence[float] = (0.9, 0.1),
-        goal_radius: float = 0.07,
+        goal_radius: float = 0.1,
         step_size: float = 0.05,
         start: str = "fixed",
         start_position: Sequence[float] = (0.1, 0.1),
@@ -101,15 +101,25 @@ class MazeEnv(gym.Env):
             self._p = self.start_position.copy()
         return self._p.copy(), {}
 
+    def next_positions(self, P, A) -> np.ndarray:
+        """The noise-free dynamics: where moves ``A`` (n, 2) take points ``P`` (n, 2)."""
+        P = np.atleast_2d(np.asarray(P, float))
+        A = np.clip(np.atleast_2d(np.asarray(A, float)), -1.0, 1.0)
+        new = P + self.step_size * A
+        ok = np.all((new >= 0.0) & (new <= 1.0), axis=1) & ~self.in_wall(new)
+        return np.where(ok[:, None], new, P)
+
+    def at_goal(self, P) -> np.ndarray:
+        """Which points lie in the goal region, shape (n,)."""
+        P = np.atleast_2d(np.asarray(P, float))
+        return np.linalg.norm(P - self.goal, axis=1) <= self.goal_radius
+
     def step(self, action):
         a = np.clip(np.asarray(action, float).reshape(2), -1.0, 1.0)
-        move = self.step_size * a
         if self.action_noise:
-            move = move + self.action_noise * self.np_random.standard_normal(2)
-        new = self._p + move
-        if np.all((new >= 0.0) & (new <= 1.0)) and not self.in_wall(new[None])[0]:
-            self._p = new
-        done = bool(np.linalg.norm(self._p - self.goal) <= self.goal_radius)
+            a = a + self.action_noise * self.np_random.standard_normal(2) / self.step_size
+        self._p = self.next_positions(self._p[None], a[None])[0]
+        done = bool(self.at_goal(self._p[None])[0])
         return self._p.copy(), -1.0, done, False, {}
 
     # ------------------------------------------------------------------ the oracle

@@ -27,8 +27,10 @@ are known in closed form.
 
 from ._data import Transitions, collect_rollouts, returns_to_go
 from ._klstd import KernelLSTD, KernelRLSTD, batch_lstd
+from ._learner import PolicyGradientLearner
 from ._lqr import LinearQuadraticTask
-from ._manifold import ShortestPathGPRegressor
+from ._lspi import LeastSquaresPolicyIteration
+from ._manifold import OnlineShortestPathGraph, ShortestPathGPRegressor
 from ._proximity import proximity_graph
 from ._policies import LinearGaussianPolicy, RBFFeatures, RBFNetworkPolicy, SoftmaxPolicy
 from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient
@@ -38,8 +40,11 @@ __all__ = [
     "GibbsExplorationPolicy",
     "KernelLSTD",
     "KernelRLSTD",
+    "LeastSquaresPolicyIteration",
     "LinearGaussianPolicy",
     "LinearQuadraticTask",
+    "OnlineShortestPathGraph",
+    "PolicyGradientLearner",
     "RBFFeatures",
     "RBFNetworkPolicy",
     "ShortestPathGPRegressor",

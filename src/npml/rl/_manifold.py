@@ -25,7 +25,7 @@ itself, which is the price of this kernel (see ``npml reproduce rl/manifold-maze
 
 from __future__ import annotations
 
-from numbers import Real
+from numbers import Integral, Real
 from typing import ClassVar
 
 import numpy as np
@@ -33,10 +33,14 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import shortest_path
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-__all__ = ["ShortestPathGPRegressor"]
+from ..utils import check_array_arg
+from ._base import ParamsMixin
+
+__all__ = ["OnlineShortestPathGraph", "ShortestPathGPRegressor"]
 
 #: Nearest graph nodes a new point may attach to (those within epsilon).
 _ATTACH = 8
@@ -184,3 +188,195 @@ class ShortestPathGPRegressor(RegressorMixin, BaseEstimator):
         v = np.linalg.solve(self._L, Ks.T)
         var = np.maximum(self.amplitude - (v**2).sum(0), 0.0)
         return mean, np.sqrt(var)
+
+
+class OnlineShortestPathGraph(ParamsMixin):
+    """§2.3 on line: the epsilon-graph of the visited states, grown with the data.
+
+    States arrive in time order (:meth:`partial_fit` with :class:`~npml.rl.Transitions` or
+    consecutive states).  A state farther than ``node_spacing`` from every node becomes a
+    node; otherwise it is represented by its nearest node.  Edges join nodes closer than
+    ``epsilon`` (eq. 6) and, with ``temporal_edges=True``, the nodes of consecutive states of
+    an episode (the agent moved between them, so they are connected however far apart).
+    All-pairs shortest paths ``paths_`` are kept up to date incrementally: O(m^2) per new
+    node or edge for m nodes.
+
+    A state x* outside the graph reaches node j by the report's rules:
+
+    * ``rule="nearest"`` (1): ``SP(x*, x_j) = d(x*, x_i) + P_ij`` through the nearest node
+      ``x_i`` (``d`` the edge length: distance, or its square as printed);
+    * ``rule="kernel"`` (2): ``SP(x*, x_j) = sum_i k(x*, x_i) P_ij`` with ``k`` a Gaussian of
+      width ``epsilon`` over the nodes within ``2 epsilon`` — npml normalises the weights to
+      sum to one (the printed sum is not a distance otherwise) and adds ``d(x*, x_i)``
+      averaged the same way.
+
+    :meth:`transform` gives the features ``exp(-SP(x, x_j)^2 / (2 length_scale^2))``
+    (eq. 5) over the nodes, for value learners (LSTD, LSPI) that need no PSD kernel.
+
+    Parameters
+    ----------
+    epsilon : float, default=0.08
+    node_spacing : float, default=0.04
+    length_scale : float, default=0.2
+    edge_weight : {"distance", "squared"}, default="distance"
+    temporal_edges : bool, default=True
+    rule : {"nearest", "kernel"}, default="nearest"
+    max_nodes : int, default=2000
+
+    Attributes
+    ----------
+    nodes_ : ndarray of shape (n_nodes_, n_features)
+    paths_ : ndarray of shape (n_nodes_, n_nodes_)
+        Shortest-path lengths (inf between components).
+    n_nodes_ : int
+    n_edges_ : int
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "epsilon": [Interval(Real, 0, None, closed="neither")],
+        "node_spacing": [Interval(Real, 0, None, closed="left")],
+        "length_scale": [Interval(Real, 0, None, closed="neither")],
+        "edge_weight": [StrOptions({"distance", "squared"})],
+        "temporal_edges": ["boolean"],
+        "rule": [StrOptions({"nearest", "kernel"})],
+        "max_nodes": [Interval(Integral, 1, None, closed="left")],
+    }
+
+    def __init__(self, epsilon=0.08, *, node_spacing=0.04, length_scale=0.2,
+                 edge_weight="distance", temporal_edges=True, rule="nearest", max_nodes=2000):
+        self.epsilon = epsilon
+        self.node_spacing = node_spacing
+        self.length_scale = length_scale
+        self.edge_weight = edge_weight
+        self.temporal_edges = temporal_edges
+        self.rule = rule
+        self.max_nodes = max_nodes
+
+    def _edge(self, d):
+        return d**2 if self.edge_weight == "squared" else d
+
+    def _add_node(self, x) -> int:
+        m = self._m
+        if m == self._P.shape[0]:
+            size = min(2 * m, int(self.max_nodes))
+            P = np.full((size, size), np.inf)
+            P[:m, :m] = self._P[:m, :m]
+            self._P = P
+            self._X = np.vstack([self._X, np.zeros((size - m, self._X.shape[1]))])
+        self._X[m] = x
+        self._P[m, m] = 0.0
+        self._m = m + 1
+        if m:
+            d = np.linalg.norm(self._X[:m] - x, axis=1)
+            near = np.flatnonzero(d < self.epsilon)
+            for i in near:
+                self._add_edge(int(i), m, float(d[i]))
+        return m
+
+    def _add_edge(self, i: int, j: int, d: float) -> None:
+        if i == j:
+            return
+        w = max(self._edge(d), 1e-12)
+        m = self._m
+        P = self._P[:m, :m]
+        if P[i, j] <= w:
+            self._edges.add((min(i, j), max(i, j)))
+            return
+        # every path that can shorten goes through the new edge, in one direction or other
+        via = np.minimum(P[:, i : i + 1] + w + P[j : j + 1, :], P[:, j : j + 1] + w + P[i : i + 1, :])
+        np.minimum(P, via, out=P)
+        self._edges.add((min(i, j), max(i, j)))
+
+    def _node_of(self, x) -> int:
+        m = self._m
+        if m:
+            d = np.linalg.norm(self._X[:m] - x, axis=1)
+            i = int(np.argmin(d))
+            if d[i] <= self.node_spacing or m >= int(self.max_nodes):
+                return i
+        return self._add_node(x)
+
+    def partial_fit(self, S, episode=None):
+        """Add the states ``S`` (in time order) to the graph.
+
+        Parameters
+        ----------
+        S : Transitions or array-like of shape (n, n_features)
+            With a Transitions, each episode's states and its last next state are added,
+            and consecutive ones are joined by temporal edges.
+        episode : array-like of int, shape (n,), optional
+            Episode ids of array ``S`` (consecutive states of one episode get temporal
+            edges; ``None``: one episode).
+
+        Returns
+        -------
+        self
+        """
+        from ._data import Transitions
+
+        self._validate_params()
+        if isinstance(S, Transitions):
+            chunks = []
+            ends = np.r_[S.starts[1:], len(S)]
+            for a, b in zip(S.starts, ends, strict=True):
+                chunks.append(np.vstack([S.states[a:b], S.next_states[b - 1 : b]]))
+        else:
+            X = check_array_arg(S, "S", ndim=2)
+            ep = np.zeros(len(X), int) if episode is None else np.asarray(episode)
+            if ep.shape != (len(X),):
+                raise ValueError("episode must hold one id per row of S.")
+            cut = np.flatnonzero(np.diff(ep) != 0) + 1
+            chunks = np.split(X, cut)
+        d = chunks[0].shape[1]
+        if not hasattr(self, "_P"):
+            size = min(64, int(self.max_nodes))
+            self._P = np.full((size, size), np.inf)
+            self._X = np.zeros((size, d))
+            self._m = 0
+            self._edges: set = set()
+        elif d != self._X.shape[1]:
+            raise ValueError(f"states have {d} features; the graph has {self._X.shape[1]}.")
+        for chunk in chunks:
+            prev = -1
+            for x in chunk:
+                i = self._node_of(x)
+                if self.temporal_edges and prev >= 0 and prev != i:
+                    self._add_edge(prev, i, float(np.linalg.norm(self._X[prev] - self._X[i])))
+                prev = i
+        m = self._m
+        self.nodes_ = self._X[:m].copy()
+        self.paths_ = self._P[:m, :m].copy()
+        self.n_nodes_ = m
+        self.n_edges_ = len(self._edges)
+        self._tree = cKDTree(self.nodes_)
+        return self
+
+    fit = partial_fit
+
+    def path_lengths(self, X) -> np.ndarray:
+        """``SP(x, x_j)`` of each point to each node by the chosen rule, shape (n, n_nodes_)."""
+        if not hasattr(self, "paths_"):
+            raise NotFittedError("call partial_fit before path_lengths.")
+        X = check_array_arg(np.atleast_2d(X), "X", shape=(None, self.nodes_.shape[1]))
+        if self.rule == "nearest":
+            dist, idx = self._tree.query(X, k=1)
+            return self._edge(dist)[:, None] + self.paths_[idx]
+        k = min(8, self.n_nodes_)
+        dist, idx = self._tree.query(X, k=k)
+        dist, idx = dist.reshape(len(X), k), idx.reshape(len(X), k)
+        wts = np.exp(-0.5 * (dist / self.epsilon) ** 2)
+        wts[(dist > 2 * self.epsilon) & (np.arange(k) > 0)] = 0.0  # the nearest always counts
+        P = self.paths_[idx]  # (n, k, m)
+        finite = np.isfinite(P)
+        wsum = (wts[:, :, None] * finite).sum(1)
+        num = (wts[:, :, None] * np.where(finite, P + self._edge(dist)[:, :, None], 0.0)).sum(1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = num / wsum
+        out[wsum <= 0] = np.inf
+        return out
+
+    def transform(self, X) -> np.ndarray:
+        """Features ``exp(-SP(x, x_j)^2 / (2 length_scale^2))`` over the nodes, (n, n_nodes_)."""
+        SP = self.path_lengths(X)
+        with np.errstate(over="ignore"):
+            return np.exp(-0.5 * (SP / self.length_scale) ** 2)

@@ -119,6 +119,9 @@ class GPPolicyGradient(ParamsMixin):
         Bayesian quadrature: noise variance relative to the mean diagonal of the kernel.
     q_function : callable or None, default=None
         ``q_function(S, A, steps) -> Q`` for ``estimator="oracle"``.
+    hyperparameters : {"first", "every"}, default="first"
+        When the default GP learns its kernel hyperparameters: on the first fit only (then
+        kept fixed, which makes later fits a single O(n m^2) pass), or on every fit.
     random_state : int, RandomState instance or None, default=0
         Seeds the default GP's hyperparameter subsample.
 
@@ -153,6 +156,7 @@ class GPPolicyGradient(ParamsMixin):
         "capacity": [Interval(Integral, 1, None, closed="left")],
         "bq_noise": [Interval(Real, 0, None, closed="neither")],
         "q_function": [None, callable],
+        "hyperparameters": [StrOptions({"first", "every"})],
         "random_state": ["random_state"],
     }
 
@@ -169,6 +173,7 @@ class GPPolicyGradient(ParamsMixin):
         capacity=200,
         bq_noise=0.1,
         q_function=None,
+        hyperparameters="first",
         random_state=0,
     ):
         self.estimator = estimator
@@ -181,11 +186,18 @@ class GPPolicyGradient(ParamsMixin):
         self.capacity = capacity
         self.bq_noise = bq_noise
         self.q_function = q_function
+        self.hyperparameters = hyperparameters
         self.random_state = random_state
 
     # ------------------------------------------------------------------ the Q model
     def default_regressor(self, n_states: int, n_actions: int) -> SparseOnlineGPRegressor:
         """The default GP of Q on ``z = [standardised s, (a - mu(s)) / std]``."""
+        learned = self.__dict__.get("_learned_kernel")
+        if learned is not None and self.hyperparameters == "first":
+            kernel, noise = learned
+            return SparseOnlineGPRegressor(
+                kernel, alpha=noise, capacity=self.capacity, tol=1e-3, optimizer=None
+            )
         bounds = np.array([(1e-2, 1e2)] * n_states + [(0.3, 10.0)] * n_actions)
         kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
             np.r_[np.ones(n_states), 2.0 * np.ones(n_actions)], length_scale_bounds=bounds
@@ -211,6 +223,11 @@ class GPPolicyGradient(ParamsMixin):
             raise ValueError("reuse=True needs a regressor with partial_fit (an on-line GP).")
         return model
 
+    def _remember(self, model) -> None:
+        """Keep the default GP's learned hyperparameters (``hyperparameters="first"``)."""
+        if self.regressor is None and "_learned_kernel" not in self.__dict__:
+            self._learned_kernel = (model.kernel_, float(model.noise_variance_))
+
     def _fit_q(self, policy, S, A, G, std) -> tuple[Any, tuple[float, float]]:
         """Fit (or, with reuse, update) the GP of Q on these pairs; returns (model, y-scale)."""
         if self.reuse and hasattr(self, "q_model_"):
@@ -223,6 +240,7 @@ class GPPolicyGradient(ParamsMixin):
         Z = self._inputs(policy, S, A, std)
         mean, scale = float(np.mean(G)), float(np.std(G)) or 1.0
         model = self._new_model(S.shape[1], A.shape[1]).fit(Z, (G - mean) / scale)
+        self._remember(model)
         return model, (mean, scale)
 
     @staticmethod
@@ -373,6 +391,7 @@ class GPPolicyGradient(ParamsMixin):
                 if self.regressor is None
                 else clone(self.regressor)
             ).fit(Z, (G[train] - mean) / scale)
+            self._remember(model)
             Zs = (S[~train] - self._s_scale[0]) / self._s_scale[1]
             base[~train] = self._integrated(model, (mean, scale), Zs, A.shape[1], grad=False)
         self.__dict__.update(saved)

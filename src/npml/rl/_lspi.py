@@ -1,0 +1,146 @@
+"""Least-squares policy iteration over a finite action set (Lagoudakis & Parr, 2003).
+
+The control loop in which §2.3's manifold features are used: ``Q(s, a) = phi(s)^T w_a`` with
+one weight vector per action, evaluated by LSTD-Q on a batch of transitions
+(``A = sum phi(s, a) (phi(s, a) - gamma phi(s', pi(s')))^T``) and improved greedily until
+the policy stops changing.  ``phi`` is any feature map: the shortest-path features of
+:class:`~npml.rl.OnlineShortestPathGraph`, or Euclidean RBF features on the same nodes — the
+comparison of Sugiyama et al.'s "geodesic Gaussian kernels" (2008) and of the report's §2.3.
+"""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+from typing import ClassVar
+
+import numpy as np
+from sklearn.exceptions import NotFittedError
+from sklearn.utils._param_validation import Interval
+
+from ..utils import check_array_arg
+from ._base import ParamsMixin
+from ._data import Transitions
+
+__all__ = ["LeastSquaresPolicyIteration"]
+
+
+def _features(features, S) -> np.ndarray:
+    f = features.transform if hasattr(features, "transform") else features
+    return np.asarray(f(S), float)
+
+
+class LeastSquaresPolicyIteration(ParamsMixin):
+    """LSPI with a finite set of (continuous-valued) actions.
+
+    Parameters
+    ----------
+    features : callable or object with ``transform``
+        ``phi(S) -> (n, n_features)``.
+    actions : array-like of shape (n_actions, action_dim)
+        The action set; recorded actions are mapped to the nearest one.
+    discount : float, default=0.95
+    n_iter : int, default=20
+        Most policy-iteration sweeps (stops earlier when the greedy actions stop changing).
+    regularization : float, default=1e-3
+        Ridge on A.
+
+    Attributes
+    ----------
+    weights_ : ndarray of shape (n_actions, n_features)
+    n_iter_ : int
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "features": [callable],
+        "actions": ["array-like"],
+        "discount": [Interval(Real, 0, 1, closed="left")],
+        "n_iter": [Interval(Integral, 1, None, closed="left")],
+        "regularization": [Interval(Real, 0, None, closed="neither")],
+    }
+
+    def __init__(self, features, actions, *, discount=0.95, n_iter=20, regularization=1e-3):
+        self.features = features
+        self.actions = actions
+        self.discount = discount
+        self.n_iter = n_iter
+        self.regularization = regularization
+
+    def _validate_params(self) -> None:
+        if not (callable(self.features) or hasattr(self.features, "transform")):
+            raise ValueError("features must be callable(S) or have a transform method.")
+        rest = {k: v for k, v in self._parameter_constraints.items() if k != "features"}
+        from sklearn.utils._param_validation import validate_parameter_constraints
+
+        params = {k: v for k, v in self.get_params(deep=False).items() if k != "features"}
+        validate_parameter_constraints(rest, params, caller_name=type(self).__name__)
+
+    def fit(self, data: Transitions):
+        """Policy iteration on a batch of transitions.
+
+        Parameters
+        ----------
+        data : Transitions
+            Continuous actions (mapped to the nearest of ``actions``).
+
+        Returns
+        -------
+        self
+        """
+        self._validate_params()
+        if not isinstance(data, Transitions) or data.discrete:
+            raise ValueError("data must be Transitions with continuous actions.")
+        acts = check_array_arg(self.actions, "actions", ndim=2)
+        if acts.shape[1] != data.n_actions:
+            raise ValueError(
+                f"actions have dimension {acts.shape[1]}; the data's actions {data.n_actions}."
+            )
+        self._acts = acts
+        k = acts.shape[0]
+        a_idx = np.argmin(
+            np.square(data.actions[:, None, :] - acts[None]).sum(-1), axis=1
+        )
+        Phi = _features(self.features, data.states)
+        Phi_n = _features(self.features, data.next_states)
+        Phi_n[data.terminated] = 0.0
+        m = Phi.shape[1]
+        gamma = float(self.discount)
+        # A = sum_i phi(s_i, a_i) (phi(s_i, a_i) - gamma phi(s'_i, pi(s'_i)))^T in blocks of
+        # m x m per action pair: k^2 small products instead of one sparse (k m)^2 one
+        masks = [a_idx == a for a in range(k)]
+        diag = [Phi[mk].T @ Phi[mk] for mk in masks]
+        b = np.concatenate([Phi[mk].T @ data.rewards[mk] for mk in masks])
+        W = np.zeros((k, m))
+        greedy = np.zeros(len(data), int)
+        for it in range(int(self.n_iter)):
+            A = np.zeros((k * m, k * m))
+            for a in range(k):
+                A[a * m : (a + 1) * m, a * m : (a + 1) * m] += diag[a]
+                for a2 in range(k):
+                    sel = masks[a] & (greedy == a2)
+                    if sel.any():
+                        A[a * m : (a + 1) * m, a2 * m : (a2 + 1) * m] -= gamma * (
+                            Phi[sel].T @ Phi_n[sel]
+                        )
+            A[np.diag_indices_from(A)] += self.regularization
+            W = np.linalg.solve(A, b).reshape(k, m)
+            new = np.argmax(Phi_n @ W.T, axis=1)
+            self.n_iter_ = it + 1
+            if np.array_equal(new, greedy) and it:
+                break
+            greedy = new
+        self.weights_ = W
+        return self
+
+    def q_values(self, S) -> np.ndarray:
+        """``Q(s, a)`` for every action, shape (n, n_actions)."""
+        if not hasattr(self, "weights_"):
+            raise NotFittedError("call fit first.")
+        return _features(self.features, np.atleast_2d(S)) @ self.weights_.T
+
+    def predict(self, S) -> np.ndarray:
+        """Greedy actions, shape (n, action_dim)."""
+        return self._acts[np.argmax(self.q_values(S), axis=1)]
+
+    def sample(self, S, random_state=None) -> np.ndarray:
+        """Greedy actions (so the learner can be passed to :func:`collect_rollouts`)."""
+        return self.predict(S)
