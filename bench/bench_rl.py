@@ -33,17 +33,24 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--tasks", nargs="+", default=["pendulum-swingup", "mountaincar", "cartpole"])
-    ap.add_argument("--methods", nargs="+",
-                    default=["mc", "gp", "gp-baseline", "gp-variance", "gibbs", "bq"])
-    ap.add_argument("--steps-scale", type=float, default=1.0,
-                    help="multiply every task's step budget (for a quick look)")
+    ap.add_argument(
+        "--methods", nargs="+", default=["mc", "gp", "gp-baseline", "gp-variance", "gibbs", "bq"]
+    )
+    ap.add_argument(
+        "--steps-scale",
+        type=float,
+        default=1.0,
+        help="multiply every task's step budget (for a quick look)",
+    )
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    record = {"command": "python bench/bench_rl.py " + " ".join(argv or sys.argv[1:]),
-              "date": datetime.date.today().isoformat(),
-              "machine": f"{platform.machine()}, {platform.python_version()}",
-              "note": "mean undiscounted return of each iteration's training episodes",
-              "runs": {}}
+    record = {
+        "command": "python bench/bench_rl.py " + " ".join(argv or sys.argv[1:]),
+        "date": datetime.date.today().isoformat(),
+        "machine": f"{platform.machine()}, {platform.python_version()}",
+        "note": "mean undiscounted return of each iteration's training episodes",
+        "runs": {},
+    }
     if args.out.exists():  # resume: keep finished runs of the same command
         old = json.loads(args.out.read_text())
         if old.get("command") == record["command"]:
@@ -63,13 +70,20 @@ def main(argv=None) -> None:
                 learner = make_learner(task, method, seed).learn(budget)
                 h = learner.history_
                 record["runs"][key] = {
-                    "task": task, "method": method, "seed": seed, "budget": budget,
-                    "steps": h["steps"], "mean_return": h["mean_return"],
+                    "task": task,
+                    "method": method,
+                    "seed": seed,
+                    "budget": budget,
+                    "steps": h["steps"],
+                    "mean_return": h["mean_return"],
                     "seconds": time.perf_counter() - t0,
                     "solved_at": setup.solved_at,
                 }
-                print(f"{key}: final {np.mean(h['mean_return'][-3:]):.1f} "
-                      f"in {time.perf_counter() - t0:.0f} s", flush=True)
+                print(
+                    f"{key}: final {np.mean(h['mean_return'][-3:]):.1f} "
+                    f"in {time.perf_counter() - t0:.0f} s",
+                    flush=True,
+                )
                 args.out.write_text(json.dumps(record, indent=1))
 
 

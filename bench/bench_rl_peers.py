@@ -59,13 +59,17 @@ def main(argv=None) -> None:
     import stable_baselines3
     import torch
 
-    record = {"command": "python bench/bench_rl_peers.py " + " ".join(argv or sys.argv[1:]),
-              "date": datetime.date.today().isoformat(),
-              "machine": f"{platform.machine()}, {platform.python_version()}",
-              "versions": {"stable_baselines3": stable_baselines3.__version__,
-                           "torch": torch.__version__},
-              "note": "return of each training episode; SB3 default hyperparameters",
-              "runs": {}}
+    record = {
+        "command": "python bench/bench_rl_peers.py " + " ".join(argv or sys.argv[1:]),
+        "date": datetime.date.today().isoformat(),
+        "machine": f"{platform.machine()}, {platform.python_version()}",
+        "versions": {
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+        },
+        "note": "return of each training episode; SB3 default hyperparameters",
+        "runs": {},
+    }
     if args.out.exists():
         old = json.loads(args.out.read_text())
         if old.get("command") == record["command"]:
@@ -80,13 +84,21 @@ def main(argv=None) -> None:
                     continue
                 t0 = time.perf_counter()
                 run = _run(algo, task, seed, budget)
-                run.update(task=task, method=algo, seed=seed, budget=budget,
-                           seconds=time.perf_counter() - t0,
-                           solved_at=TASKS[task].solved_at)
+                run.update(
+                    task=task,
+                    method=algo,
+                    seed=seed,
+                    budget=budget,
+                    seconds=time.perf_counter() - t0,
+                    solved_at=TASKS[task].solved_at,
+                )
                 record["runs"][key] = run
                 tail = run["episode_return"][-5:]
-                print(f"{key}: last {np.mean(tail) if tail else float('nan'):.1f} in "
-                      f"{run['seconds']:.0f} s", flush=True)
+                print(
+                    f"{key}: last {np.mean(tail) if tail else float('nan'):.1f} in "
+                    f"{run['seconds']:.0f} s",
+                    flush=True,
+                )
                 args.out.write_text(json.dumps(record, indent=1))
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sklearn.gaussian_process.kernels import RBF
 
-from npml.rl import KernelLSTD, LinearQuadraticTask, batch_lstd
+from npml.rl import KernelLSTD, KernelRLSTD, LinearQuadraticTask, batch_lstd
 
 K_GAIN = np.array([[-1.0, -1.5]])
 
@@ -139,11 +139,18 @@ def test_bad_parameters_and_unfitted_model():
             KernelLSTD(**kw).fit(S, np.zeros(3), S)
     with pytest.raises(NotFittedError):
         KernelLSTD().predict(S)
-    with pytest.raises(ValueError, match="0 sample"):
+    with pytest.raises(ValueError, match="S is empty"):
         KernelLSTD().fit(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="terminal must hold booleans"):
+        KernelLSTD().fit(S, np.zeros(3), S, terminal=["no", "yes", "no"])
+    with pytest.raises(ValueError, match="R contains NaN"):
+        KernelLSTD().fit(S, [0.0, np.nan, 0.0], S)
+    # a huge capacity allocates nothing up front: buffers grow with the dictionary
+    big = KernelLSTD(max_basis=10**6).fit(S + np.arange(3)[:, None], np.zeros(3), S)
+    assert big._state["C"].shape[0] <= 64
 
 
-def test_deleting_a_dictionary_state_is_exact_and_laplacian_replacement_runs(rng):
+def test_deleting_a_dictionary_state_is_exact(rng):
     _, S, R, S_next = _data(rng, n_episodes=4, horizon=50)
     kernel = RBF(0.5)
     model = KernelLSTD(kernel, discount=0.9, ald_threshold=1e-3, max_basis=15).fit(S, R, S_next)
@@ -167,9 +174,137 @@ def test_deleting_a_dictionary_state_is_exact_and_laplacian_replacement_runs(rng
         rtol=1e-6,
         atol=1e-9 * np.abs(b).max(),
     )
-    lap = KernelLSTD(
-        kernel, discount=0.9, ald_threshold=1e-3, max_basis=8, replacement="laplacian"
-    ).fit(S, R, S_next)
-    assert lap.n_basis_ == 8 and np.all(np.isfinite(lap.predict(S[:10])))
     with pytest.raises(ValueError, match="replacement"):
         KernelLSTD(replacement="random").fit(S, R, S_next)
+
+
+def _steep_stream(rng, n=3000):
+    """1-D states, discount 0: V = r, flat except for a steep step near s = 0.8."""
+    S = rng.uniform(0, 1, size=(n, 1))
+    R = np.tanh((S[:, 0] - 0.8) / 0.03)
+    return S, R, S.copy()
+
+
+@pytest.mark.parametrize("learner", [KernelLSTD, KernelRLSTD])
+@pytest.mark.parametrize("graph", ["knn", "esig"])
+def test_laplacian_rules_move_the_dictionary_to_where_the_value_is_steep(learner, graph, rng):
+    S, R, Sn = _steep_stream(rng)
+    kw = {
+        "kernel": RBF(0.05),
+        "discount": 0.0,
+        "ald_threshold": 1e-3,
+        "max_basis": 12,
+        "graph": graph,
+        "graph_neighbors": 3 if graph == "knn" else 1,
+    }
+    first = learner(**kw).fit(S, R, Sn)
+    swapped = learner(replacement="laplacian", **kw).fit(S, R, Sn)
+
+    def near_step(model):
+        return int(np.sum(np.abs(model.basis_[:, 0] - 0.8) < 0.1))
+
+    # ALD alone keeps the first novel states, spread over [0, 1]; the Laplacian importance
+    # is largest where neighbouring values differ: at the step
+    assert near_step(swapped) > near_step(first)
+    # the admission test is the same criterion, as a gate: checked against the formula
+    st = swapped._state
+    x = np.array([0.79])
+    u = RBF(0.05)(x[None], swapped.basis_)[0]
+    mu, mu_x = swapped._importance(st, x, u)
+    from npml.rl import proximity_graph
+
+    P = np.vstack([swapped.basis_, x[None]])
+    adj = proximity_graph(P, graph, kw["graph_neighbors"])
+    f = RBF(0.05)(P, swapped.basis_) @ swapped.weights_
+    brute = (np.where(adj, RBF(0.05)(P), 0.0) * (f[:, None] - f[None, :]) ** 2).sum(1)
+    np.testing.assert_allclose(np.r_[mu, mu_x], brute, rtol=1e-8, atol=1e-12)
+    gate = learner(admission="laplacian", admission_quantile=0.5, **kw)
+    assert gate._admit(st, x, u) == (mu_x >= np.quantile(mu, 0.5))
+    # (whether that makes the value more precise is measured, not assumed: npml reproduce
+    # rl/laplacian-sparsification; fewer states are then left for the flat regions)
+
+
+def test_rlstd_equals_batch_lstd_on_its_own_features(rng):
+    """The recursion is exact for the features it stores (ALD coordinates, zero-padded)."""
+    _, S, R, S_next = _data(rng, n_episodes=3, horizon=60)
+    kernel = RBF(0.5)
+    model = KernelRLSTD(
+        kernel, discount=0.9, ald_threshold=0.01, max_basis=30, regularization=1e-3
+    ).fit(S, R, S_next)
+    # replay: the dictionary as it grew, and each transition's features at its time
+    D, feats = [], []
+    for s, s2 in zip(S, S_next, strict=True):
+        for x in (s, s2):
+            if not D:
+                D.append(x)
+                continue
+            Kd = kernel(np.array(D))
+            k = kernel(x[None], np.array(D))[0]
+            if kernel(x[None])[0, 0] - k @ np.linalg.solve(Kd, k) > 0.01 and len(D) < 30:
+                D.append(x)
+        Dm = np.array(D)
+        Kinv = np.linalg.inv(kernel(Dm))
+        feats.append((Kinv @ kernel(s[None], Dm)[0], Kinv @ kernel(s2[None], Dm)[0]))
+    m = len(D)
+    assert m == model.n_basis_
+    A = 1e-3 * np.eye(m)
+    b = np.zeros(m)
+    for (a, a2), r in zip(feats, R, strict=True):
+        a = np.r_[a, np.zeros(m - a.size)]
+        a2 = np.r_[a2, np.zeros(m - a2.size)]
+        A += np.outer(a, a - 0.9 * a2)
+        b += a * r
+    theta = np.linalg.solve(A, b)
+    np.testing.assert_allclose(model.theta_, theta, rtol=1e-5, atol=1e-6 * np.abs(theta).max())
+
+
+def test_rlstd_approaches_batch_lstd_as_the_ald_threshold_shrinks(rng):
+    task, S, R, S_next = _data(rng, n_episodes=40, horizon=60)
+    grid = rng.normal(scale=0.7, size=(300, 2))
+    kernel = RBF(1.0)
+    gaps = []
+    for thr in (0.1, 0.01, 1e-3):
+        model = KernelRLSTD(kernel, discount=task.discount, ald_threshold=thr).fit(S, R, S_next)
+        w = batch_lstd(
+            kernel, model.basis_, S, R, S_next, discount=task.discount, regularization=1e-6
+        )
+        batch = kernel(grid, model.basis_) @ w
+        gaps.append(np.sqrt(np.mean((model.predict(grid) - batch) ** 2)) / np.std(batch))
+    assert gaps[-1] < gaps[0] and gaps[-1] < 0.25  # the rest: the ridges differ
+    # and it beats the printed recursion of eqs. (10)-(11) on the exact value
+    exact = task.value(grid, K_GAIN, action_std=0.1)
+    printed = KernelLSTD(kernel, discount=task.discount, ald_threshold=1e-3).fit(S, R, S_next)
+    ours = KernelRLSTD(kernel, discount=task.discount, ald_threshold=1e-3).fit(S, R, S_next)
+    assert np.sqrt(np.mean((ours.predict(grid) - exact) ** 2)) < 0.5 * np.sqrt(
+        np.mean((printed.predict(grid) - exact) ** 2)
+    )
+
+
+def test_transitions_input_clone_and_repr(rng):
+    from sklearn.base import clone
+
+    from npml.rl import Transitions
+
+    _, S, R, S_next = _data(rng, n_episodes=2, horizon=30)
+    t = Transitions.from_arrays(S, np.zeros((len(S), 1)), R, S_next, episode_length=30)
+    a = KernelRLSTD(RBF(0.5), discount=0.9).fit(t)
+    b = KernelRLSTD(RBF(0.5), discount=0.9).fit(S, R, S_next)  # truncation still bootstraps
+    np.testing.assert_allclose(a.predict(S[:5]), b.predict(S[:5]))
+    c = clone(KernelLSTD(RBF(0.5), max_basis=7))
+    assert c.get_params()["max_basis"] == 7 and "max_basis=7" in repr(c)
+
+
+def test_proximity_graphs_against_brute_force(rng):
+    from npml.rl import proximity_graph
+
+    X = rng.normal(size=(40, 2))
+    D = np.linalg.norm(X[:, None] - X[None], axis=-1)
+    np.fill_diagonal(D, np.inf)
+    r = D.min(1)
+    sig = proximity_graph(X, "esig", 1)
+    brute = D <= r[:, None] + r[None, :]
+    np.fill_diagonal(brute, False)
+    np.testing.assert_array_equal(sig, brute)
+    knn = proximity_graph(X, "knn", 1)
+    assert np.all(sig[knn])  # the nearest-neighbour graph is inside the SIG
+    assert np.array_equal(sig, sig.T) and np.array_equal(knn, knn.T)

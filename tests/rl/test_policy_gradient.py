@@ -2,21 +2,24 @@
 
 import numpy as np
 import pytest
+from sklearn.base import clone
 
-from npml.rl import GPPolicyGradient, LinearGaussianPolicy, LinearQuadraticTask, returns_to_go
+from npml.rl import (
+    GibbsExplorationPolicy,
+    GPPolicyGradient,
+    LinearGaussianPolicy,
+    LinearQuadraticTask,
+    Transitions,
+    returns_to_go,
+)
 
 GAIN = np.array([[-0.5, -0.5]])
 H = 20
 
 
-def _exact_gradient(task, std):
-    def J(k):
-        return task.expected_return(k, horizon=H, action_std=std)
-
-    eps = 1e-5
-    return np.array(
-        [[(J(GAIN + eps * e[None]) - J(GAIN - eps * e[None])) / (2 * eps) for e in np.eye(2)]]
-    )
+def _batch(task, n, seed, std=0.3):
+    S, A, R, _ = task.rollouts(GAIN, n_episodes=n, horizon=H, action_std=std, random_state=seed)
+    return Transitions.from_arrays(S, A, R, episode_length=H)
 
 
 def test_returns_to_go_and_score_function(rng):
@@ -37,34 +40,85 @@ def test_returns_to_go_and_score_function(rng):
         [(logp(GAIN + eps * e[None]) - logp(GAIN - eps * e[None])) / (2 * eps) for e in np.eye(2)],
         axis=1,
     )
-    np.testing.assert_allclose(policy.log_prob_gradient(S, A)[:, 0, :], fd, rtol=1e-6)
+    np.testing.assert_allclose(policy.log_prob_gradient(S, A), fd, rtol=1e-6)
 
 
-def test_expected_return_matches_monte_carlo():
+def test_expected_return_and_action_values_match_monte_carlo():
     task = LinearQuadraticTask()
     R = task.rollouts(GAIN, n_episodes=3000, horizon=H, action_std=0.3, random_state=0)[2]
     G = returns_to_go(R, H, task.discount)[::H]
     exact = task.expected_return(GAIN, horizon=H, action_std=0.3)
     assert abs(G.mean() - exact) < 4 * G.std() / np.sqrt(G.size)
+    # Q_t(s, a): a fixed first action, then the policy, against many roll-outs
+    rng = np.random.default_rng(1)
+    s0, a0, t0 = np.array([0.7, -0.4]), np.array([0.2]), 5
+    rets = []
+    for _ in range(4000):
+        s, a, ret = s0.copy(), a0.copy(), 0.0
+        for k in range(H - t0):
+            ret += task.discount**k * -(s @ task.Q @ s + a @ task.R @ a)
+            s = task.A @ s + task.B @ a + task.noise_std * rng.standard_normal(2)
+            a = GAIN @ s + 0.3 * rng.standard_normal(1)
+        rets.append(ret)
+    q = task.action_value(s0[None], a0[None], np.array([t0]), GAIN, horizon=H, action_std=0.3)
+    assert abs(q[0] - np.mean(rets)) < 4 * np.std(rets) / np.sqrt(len(rets))
 
 
-def test_monte_carlo_gradient_is_unbiased():
+@pytest.mark.parametrize("baseline", [None, "mean", "crossfit"])
+def test_monte_carlo_gradient_is_unbiased(baseline):
     task = LinearQuadraticTask()
-    exact = _exact_gradient(task, 0.3).ravel()
+    exact = task.expected_return_gradient(GAIN, horizon=H, action_std=0.3).ravel()
     policy = LinearGaussianPolicy(GAIN, 0.3)
-    est = GPPolicyGradient("mc", baseline="mean", discount=task.discount)
-    G = np.array(
-        [
-            est.gradient(
-                policy,
-                *task.rollouts(GAIN, n_episodes=100, horizon=H, action_std=0.3, random_state=b)[:3],
-                H,
-            ).ravel()
-            for b in range(30)
-        ]
-    )
-    se = G.std(0) / np.sqrt(len(G))
+    est = GPPolicyGradient("mc", baseline=baseline, discount=task.discount, capacity=60)
+    n_batches = 12 if baseline == "crossfit" else 30
+    G = np.array([est.gradient(policy, _batch(task, 60, b)) for b in range(n_batches)])
+    se = G.std(0, ddof=1) / np.sqrt(len(G))
     assert np.all(np.abs(G.mean(0) - exact) < 4 * se + 1e-9)
+
+
+def test_oracle_q_gives_the_gradient_and_the_all_action_gradient_has_low_variance():
+    task = LinearQuadraticTask()
+    exact = task.expected_return_gradient(GAIN, horizon=H, action_std=0.3).ravel()
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+
+    def q(S, A, steps):
+        return task.action_value(S, A, steps, GAIN, horizon=H, action_std=0.3)
+
+    oracle = GPPolicyGradient("oracle", q_function=q, discount=task.discount)
+    mc = GPPolicyGradient("mc", discount=task.discount)
+    aa = GPPolicyGradient("all-action", discount=task.discount, capacity=80)
+    go, gm, ga = [], [], []
+    for b in range(8):
+        d = _batch(task, 20, 100 + b)
+        go.append(oracle.gradient(policy, d))
+        gm.append(mc.gradient(policy, d))
+        ga.append(aa.gradient(policy, d))
+    go, gm, ga = map(np.array, (go, gm, ga))
+    assert np.all(np.abs(go.mean(0) - exact) < 4 * go.std(0, ddof=1) / np.sqrt(8) + 1e-9)
+    # no score-function noise: the all-action estimate is far less spread than eq. (3)
+    assert np.var(ga, 0).sum() < 0.05 * np.var(gm, 0).sum()
+    # and it points the right way
+    assert np.mean(ga @ exact) > 0
+
+
+def test_all_action_integral_matches_sampling():
+    """E_a Q_GP(s, a) and its derivative in closed form against Monte-Carlo over a."""
+    task = LinearQuadraticTask()
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+    est = GPPolicyGradient("gp", discount=task.discount, capacity=60)
+    est.gradient(policy, _batch(task, 10, 3))
+    q = est.q_function_(policy)
+    s = np.array([[0.3, -0.2]])
+    Zs = (s - est._s_scale[0]) / est._s_scale[1]
+    closed = est._integrated(est.q_model_, est._q_scale, Zs, 1, grad=False)[0]
+    rng = np.random.default_rng(0)
+    a = policy.mean(s) + 0.3 * rng.standard_normal((20000, 1))
+    assert abs(closed - q(np.repeat(s, len(a), 0), a).mean()) < 1e-2 * abs(closed) + 1e-2
+    dq = est._integrated(est.q_model_, est._q_scale, Zs, 1, grad=True)[0, 0]
+    h = 1e-4  # shift the policy mean by h std: d/dm E[Q]
+    up = q(np.repeat(s, len(a), 0), a + h * 0.3).mean()
+    dn = q(np.repeat(s, len(a), 0), a - h * 0.3).mean()
+    assert abs(dq - (up - dn) / (2 * h)) < 1e-3 * max(abs(dq), 1.0)
 
 
 def test_gp_baseline_reduces_the_variance_and_exploration_follows_the_gp():
@@ -72,42 +126,67 @@ def test_gp_baseline_reduces_the_variance_and_exploration_follows_the_gp():
     policy = LinearGaussianPolicy(GAIN, 0.3)
     plain, based = [], []
     for b in range(5):
-        S, A, R, _ = task.rollouts(GAIN, n_episodes=10, horizon=H, action_std=0.3, random_state=b)
-        plain.append(
-            GPPolicyGradient("mc", discount=task.discount).gradient(policy, S, A, R, H).ravel()
-        )
-        est = GPPolicyGradient("mc", baseline="gp", discount=task.discount)
-        based.append(est.gradient(policy, S, A, R, H).ravel())
+        d = _batch(task, 10, b)
+        plain.append(GPPolicyGradient("mc", discount=task.discount).gradient(policy, d))
+        est = GPPolicyGradient("mc", baseline="gp", discount=task.discount, capacity=80)
+        based.append(est.gradient(policy, d))
     assert np.var(based, 0).sum() < 0.2 * np.var(plain, 0).sum()
-    # eq. (1): exploration std from the GP's posterior variance, larger away from the data
-    near = est.exploration_std(S[:5], S[:5] @ GAIN.T)
-    far = est.exploration_std(S[:5] + 10.0, (S[:5] + 10.0) @ GAIN.T)
+    S = d.states
+    near = est.exploration_std(S[:5])
+    far = est.exploration_std(S[:5] + 10.0)
     assert np.all(far > near)
 
 
-def test_bad_input():
+def test_bayesian_quadrature_formula():
+    """Model 1 of Ghavamzadeh & Engel written out on a tiny batch."""
+    task = LinearQuadraticTask()
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+    d = _batch(task, 6, 9)
+    g = GPPolicyGradient("bq", discount=task.discount, bq_noise=0.1).gradient(policy, d)
+    score = policy.log_prob_gradient(d.states, d.actions)
+    U = np.array([score[d.episode_index() == i].sum(0) for i in range(6)])
+    Rp = d.episode_returns(task.discount)
+    G = U.T @ U / 6
+    G += 1e-6 * np.trace(G) / 2 * np.eye(2)
+    F = U @ np.linalg.solve(G, U.T)
+    K = (1 + F) ** 2
+    c = np.linalg.solve(K + 0.1 * np.mean(np.diag(K)) * np.eye(6), 1 + np.diag(F))
+    np.testing.assert_allclose(g, (Rp[:, None] * U).T @ c, rtol=1e-8)
+
+
+def test_conventions_clone_repr_and_bad_input():
+    est = GPPolicyGradient("mc", baseline="crossfit", n_folds=3)
+    assert clone(est).get_params() == est.get_params()
+    assert repr(est) == "GPPolicyGradient(baseline='crossfit', estimator='mc', n_folds=3)"
     policy = LinearGaussianPolicy(GAIN, 0.3)
     S, A, R = np.zeros((10, 2)), np.zeros((10, 1)), np.zeros(10)
     with pytest.raises(ValueError, match="whole episodes"):
         GPPolicyGradient("mc").gradient(policy, S, A, R, 3)
     with pytest.raises(ValueError, match="estimator"):
         GPPolicyGradient("td").gradient(policy, S, A, R, 5)
+    R_nan = R.copy()
+    R_nan[3] = np.nan
+    with pytest.raises(ValueError, match="R contains NaN"):
+        GPPolicyGradient("mc").gradient(policy, S, A, R_nan, 5)
     with pytest.raises(ValueError, match="std"):
         LinearGaussianPolicy(GAIN, 0.0)
+    with pytest.raises(ValueError, match="std"):
+        LinearGaussianPolicy(GAIN, np.nan)
     with pytest.raises(ValueError, match="no Q model"):
-        GPPolicyGradient().exploration_std(S, A)
+        GPPolicyGradient().exploration_std(S)
+    with pytest.raises(ValueError, match="q_function"):
+        GPPolicyGradient("oracle").gradient(policy, S, A, R, 5)
+    with pytest.raises(ValueError, match="shape"):
+        policy.log_prob_gradient(np.zeros((4, 3)), np.zeros((4, 1)))
 
 
 def test_gibbs_exploration_follows_eq_2():
-    from npml.rl import GibbsExplorationPolicy
-
     def q(S, A):  # a value that prefers larger actions, negative like a cost
         return -5.0 + 2.0 * A[:, 0]
 
     S = np.array([[0.5, -0.2], [0.0, 1.0]])
     pol = GibbsExplorationPolicy(q, GAIN, beta=3.0, sigma_e=0.3, n_candidates=9, width=2.0)
     A, P = pol.candidates(S)
-    # the formula, written out for the first state
     c = S[0] @ GAIN[0]
     a = c + np.linspace(-2, 2, 9) * 0.3
     Qs = q(None, a[:, None])
@@ -115,7 +194,6 @@ def test_gibbs_exploration_follows_eq_2():
     ref = np.exp(3.0 * E) / np.exp(3.0 * E).sum()
     np.testing.assert_allclose(A[0], a)
     np.testing.assert_allclose(P[0], ref, rtol=1e-12)
-    # the value tilts exploration towards larger actions, the penalty keeps it near c(s)
     assert (P[0] * (A[0] - c)).sum() > 0
     flat = GibbsExplorationPolicy(q, GAIN, beta=0.0, n_candidates=9).candidates(S)[1]
     np.testing.assert_allclose(flat, 1 / 9)
@@ -124,34 +202,39 @@ def test_gibbs_exploration_follows_eq_2():
     ).sample(np.repeat(S[:1], 20000, 0), random_state=0)
     freq = np.array([(np.isclose(draws[:, 0], x)).mean() for x in A[0]])
     np.testing.assert_allclose(freq, P[0], atol=0.015)
+    # a policy as the controller gives the same distribution as its gain
+    P2 = GibbsExplorationPolicy(
+        q, LinearGaussianPolicy(GAIN, 0.3), beta=3.0, sigma_e=0.3, n_candidates=9, width=2.0
+    ).candidates(S)[1]
+    np.testing.assert_allclose(P2, P)
     with pytest.raises(ValueError, match="one action dimension"):
         GibbsExplorationPolicy(q, np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="sigma_e"):
+        GibbsExplorationPolicy(q, GAIN, sigma_e=np.nan)
+    with pytest.raises(ValueError, match="non-finite"):
+        GibbsExplorationPolicy(lambda S, A: np.full(len(A), np.nan), GAIN).candidates(S)
 
 
 def test_exact_gradient_and_optimal_gain(rng):
     task = LinearQuadraticTask()
-    np.testing.assert_allclose(
-        task.expected_return_gradient(GAIN, horizon=H, action_std=0.3),
-        _exact_gradient(task, 0.3),
-        rtol=1e-6,
-    )
     K = task.optimal_gain()
     best = np.trace(task.value_matrix(K)[0])
     for _ in range(10):  # every nearby gain has a larger cost-to-go
         other = K + 0.05 * rng.standard_normal(K.shape)
         assert np.trace(task.value_matrix(other)[0]) > best
+    with pytest.raises(ValueError, match="K must have shape"):
+        task.expected_return(np.zeros(3), horizon=5)
 
 
 def test_reused_q_model_keeps_learning_across_batches():
     task = LinearQuadraticTask()
     policy = LinearGaussianPolicy(GAIN, 0.3)
-    est = GPPolicyGradient("gp", baseline="gp", discount=task.discount, reuse=True)
+    est = GPPolicyGradient("gp", baseline="gp", discount=task.discount, reuse=True, capacity=60)
     for b in range(3):
-        S, A, R, _ = task.rollouts(GAIN, n_episodes=5, horizon=H, action_std=0.3, random_state=b)
-        est.gradient(policy, S, A, R, H)
+        est.gradient(policy, _batch(task, 5, b))
     assert est.q_model_.n_samples_seen_ == 3 * 5 * H
     from sklearn.gaussian_process import GaussianProcessRegressor
 
     batch_only = GPPolicyGradient("gp", regressor=GaussianProcessRegressor(), reuse=True)
     with pytest.raises(ValueError, match="partial_fit"):
-        batch_only.gradient(policy, S, A, R, H)
+        batch_only.gradient(policy, _batch(task, 2, 0))

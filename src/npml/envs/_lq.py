@@ -33,12 +33,17 @@ class LinearQuadraticEnv(gym.Env):
 
     metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
 
-    def __init__(self, task: LinearQuadraticTask | None = None, start_std: float = 1.0,
-                 action_bound: float = 10.0):
+    def __init__(
+        self,
+        task: LinearQuadraticTask | None = None,
+        start_std: float = 1.0,
+        action_bound: float = 10.0,
+    ):
         self.task = LinearQuadraticTask() if task is None else task
         self.start_std = float(start_std)
         d, p = self.task.n_states, self.task.n_actions
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (d,), np.float64)
+        # finite bounds far outside what a stabilising policy visits (gymnasium asks for them)
+        self.observation_space = gym.spaces.Box(-1e3, 1e3, (d,), np.float64)
         self.action_space = gym.spaces.Box(-action_bound, action_bound, (p,), np.float64)
         self._s = np.zeros(d)
 
@@ -49,8 +54,11 @@ class LinearQuadraticEnv(gym.Env):
 
     def step(self, action):
         t = self.task
-        a = np.clip(np.asarray(action, float).reshape(t.n_actions), self.action_space.low,
-                    self.action_space.high)
+        a = np.clip(
+            np.asarray(action, float).reshape(t.n_actions),
+            self.action_space.low,
+            self.action_space.high,
+        )
         s = self._s
         r = -(s @ t.Q @ s + a @ t.R @ a)
         if t.reward_noise_std:

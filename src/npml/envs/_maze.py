@@ -159,15 +159,17 @@ class MazeEnv(gym.Env):
                 free & (np.linalg.norm(cells - self.goal, axis=1) <= self.goal_radius)
             )
             dist = dijkstra(G, directed=False, indices=index[goal_cells], min_only=True)
-            self._value_cache = (grid, dist, index, ij)
-        _, dist, index, ij = self._value_cache
+            # a free point on a wall's edge can round to a wall cell: use the nearest free one
+            from scipy.ndimage import distance_transform_edt
+
+            _, (ni, nj) = distance_transform_edt(~free.reshape(grid, grid), return_indices=True)
+            nearest = index[ij[ni, nj]]
+            self._value_cache = (grid, dist, nearest)
+        _, dist, nearest = self._value_cache
         P = np.atleast_2d(np.asarray(P, float))
         i = np.clip(np.rint(P[:, 0] * (grid - 1)).astype(int), 0, grid - 1)
         j = np.clip(np.rint(P[:, 1] * (grid - 1)).astype(int), 0, grid - 1)
-        k = index[ij[i, j]]
-        out = np.full(len(P), np.inf)
-        out[k >= 0] = dist[k[k >= 0]]
-        return out
+        return dist[nearest[i, j]]
 
     def optimal_value(self, P, discount: float = 1.0) -> np.ndarray:
         """Value of the shortest-path policy: ``-sum_{t<T} gamma^t``, T = steps to the goal.

@@ -1,75 +1,122 @@
-"""Report reproduction, section ``rl``: GP policy gradients and exploration (§2.2), the
-shortest-path kernel (§2.3) and kernel LSTD (§2.5).
+"""Report reproduction, section ``rl``: GP-based approximate reinforcement learning (§2).
 
-The report evaluates its methods on robot tasks without published numbers; we use a
-linear-quadratic task whose policy values, returns and gradients are known in closed form,
-so that every estimate is checked against the truth.  Not built yet: the value-function
-re-use of §2.1 and the Laplacian sparsification of §2.5.1.  The GP exploration rule of
-eq. (1) is :meth:`npml.rl.GPPolicyGradient.exploration_std`.
+Every estimate is checked against an oracle: the linear-quadratic task (values, returns,
+action values and gradients in closed form), large-sample Monte-Carlo values on Pendulum and
+MountainCar, and shortest-path values of a maze with a wall.  Experiments:
+
+* ``klstd-lqr`` (§2.5, eqs. 7-11): the one-pass recursion of eqs. (10)-(11) as printed,
+  npml's bounded one-pass alternative (kernel RLS-TD in ALD coordinates) and batch LSTD
+  against the exact value; cost per transition against the dictionary size.
+* ``klstd-gym`` (§7's "larger real-life systems"): the same learners on Pendulum and
+  MountainCar with a fixed policy, against large-sample Monte-Carlo values.
+* ``laplacian-sparsification`` (§2.5.1, eq. 9): ALD alone against the Laplacian criterion as
+  an admission test and as a replacement rule, on k-NN and eSIG graphs, over several seeds.
+* ``pg-variance`` (§2.2.2, eqs. 3-4): mean squared error, angle, variance and paired bias of
+  gradient estimates against the exact gradient, by number of roll-outs and return noise.
+* ``pg-learning`` (§2.1-2.2, eqs. 1-4): learning curves on the linear-quadratic oracle.
+* ``gibbs-exploration`` (§2.2.1, eq. 2): the exact value of the actions Gibbs exploration picks.
+* ``pg-gym`` (§2.2 on gymnasium tasks, peers): learning curves measured by
+  ``bench/bench_rl.py`` and stable-baselines3 by ``bench/bench_rl_peers.py`` (too long for
+  the page's time budget: the page reads their results files, with date and command).
+* ``manifold-maze`` (§2.3, eqs. 5-6): the shortest-path GP against the Euclidean GP on a
+  value function with a wall; ``maze-online``: the graph grown on line with temporal edges
+  and both new-point rules, used by least-squares policy iteration on ``npml/Maze-v0``.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF
 
-from ..rl import KernelLSTD, LinearQuadraticTask, batch_lstd
+from ..rl import (
+    GPPolicyGradient,
+    KernelLSTD,
+    KernelRLSTD,
+    LinearGaussianPolicy,
+    LinearQuadraticTask,
+    Transitions,
+    batch_lstd,
+)
 from ._registry import Comparison, Context, Result, Table, experiment
 
 _GAIN = np.array([[-1.0, -1.5]])
 _ACTION_STD = 0.1
 
 
+def _rel_rmse(pred, exact) -> float:
+    return float(np.sqrt(np.mean((pred - exact) ** 2)) / np.std(exact))
+
+
+# ============================================================================ §2.5 on LQ
 @experiment(
     "rl",
     "klstd-lqr",
-    title="Kernel LSTD with ALD sparsification: value accuracy against the exact value",
+    title="One-pass kernel LSTD: eqs. (10)-(11) as printed, the bounded ALD-coordinate "
+    "recursion, and batch LSTD, against the exact value",
     reproduces="Report §2.5 (eqs. 7-8, the sparsified kernel LSVA) and §2.5.2 (eqs. 10-11, "
     "the one-pass O(nk^2) update): value-function error of a linear policy on a "
-    "linear-quadratic task with a closed-form value, against the dictionary size.",
+    "linear-quadratic task with a closed-form value, by dictionary size and stream length.",
 )
-def klstd_lqr(ctx: Context) -> Result:
-    import matplotlib.pyplot as plt
-
+def klstd_lqr(ctx: Context) -> dict:
     task = LinearQuadraticTask()
-    rng = ctx.rng(50)
+    rng = ctx.rng("data")
     n_episodes = 30 if ctx.quick else 100
     S, _, R, S_next = task.rollouts(
         _GAIN, n_episodes=n_episodes, horizon=60, action_std=_ACTION_STD, random_state=rng
     )
     grid = rng.normal(scale=0.7, size=(500, 2))
     exact = task.value(grid, _GAIN, _ACTION_STD)
-    scale = float(np.std(exact))
+    kernel = RBF(1.0)
     rows = []
-    thresholds = [0.3, 0.1, 0.03, 0.01, 1e-3]
+    thresholds = [0.1, 0.01, 1e-3] if ctx.quick else [0.3, 0.1, 0.03, 0.01, 1e-3]
     for thr in ctx.progress(thresholds, "ALD thresholds"):
-        kernel = RBF(1.0)
         t0 = time.perf_counter()
-        online = KernelLSTD(kernel, discount=task.discount, ald_threshold=thr, max_basis=400).fit(
-            S, R, S_next
-        )
-        t_online = time.perf_counter() - t0
+        printed = KernelLSTD(kernel, discount=task.discount, ald_threshold=thr, max_basis=400)
+        printed.fit(S, R, S_next)
+        t_printed = time.perf_counter() - t0
         t0 = time.perf_counter()
-        second = KernelLSTD(kernel, discount=task.discount, basis=online.basis_).fit(S, R, S_next)
-        t_second = time.perf_counter() - t0
-        w_batch = batch_lstd(
-            kernel, online.basis_, S, R, S_next, discount=task.discount, regularization=1e-6
+        rls = KernelRLSTD(kernel, discount=task.discount, ald_threshold=thr, max_basis=400)
+        rls.fit(S, R, S_next)
+        t_rls = time.perf_counter() - t0
+        w = batch_lstd(
+            kernel, rls.basis_, S, R, S_next, discount=task.discount, regularization=1e-6
         )
-        gap = float(np.max(np.abs(second.weights_ - w_batch)) / np.max(np.abs(w_batch)))
-        rmse_online = float(np.sqrt(np.mean((online.predict(grid) - exact) ** 2)))
-        rmse_two = float(np.sqrt(np.mean((second.predict(grid) - exact) ** 2)))
         rows.append(
             [
                 thr,
-                online.n_basis_,
-                rmse_online / scale,
-                rmse_two / scale,
-                gap,
-                1e6 * t_online / len(S),
-                1e6 * t_second / len(S),
+                printed.n_basis_,
+                rls.n_basis_,
+                _rel_rmse(printed.predict(grid), exact),
+                _rel_rmse(rls.predict(grid), exact),
+                _rel_rmse(kernel(grid, rls.basis_) @ w, exact),
+                1e6 * t_printed / len(S),
+                1e6 * t_rls / len(S),
             ]
+        )
+    # longer streams: does either recursion improve with more data?
+    lengths = [1500, 6000] if ctx.quick else [1500, 6000, 24000]
+    stream_rows = []
+    Sl, _, Rl, Snl = task.rollouts(
+        _GAIN,
+        n_episodes=lengths[-1] // 60,
+        horizon=60,
+        action_std=_ACTION_STD,
+        random_state=ctx.rng("long"),
+    )
+    for n in ctx.progress(lengths, "stream lengths"):
+        a = KernelLSTD(kernel, discount=task.discount, ald_threshold=0.01).fit(
+            Sl[:n], Rl[:n], Snl[:n]
+        )
+        b = KernelRLSTD(kernel, discount=task.discount, ald_threshold=0.01).fit(
+            Sl[:n], Rl[:n], Snl[:n]
+        )
+        stream_rows.append(
+            [n, _rel_rmse(a.predict(grid), exact), _rel_rmse(b.predict(grid), exact)]
         )
     # cost per transition against the dictionary size (fixed dictionaries)
     sizes = [25, 50, 100, 200] if ctx.quick else [25, 50, 100, 200, 400]
@@ -80,487 +127,928 @@ def klstd_lqr(ctx: Context) -> Result:
     cost_rows = []
     for m in ctx.progress(sizes, "cost per update"):
         basis = rng.normal(scale=0.7, size=(m, 2))
-        model = KernelLSTD(RBF(1.0), discount=task.discount, basis=basis)
         t0 = time.perf_counter()
-        model.fit(Sx, Rx, Snx)
+        KernelLSTD(kernel, discount=task.discount, basis=basis).fit(Sx, Rx, Snx)
         per = (time.perf_counter() - t0) / len(Sx)
-        # the naive alternative: update A and b, then solve A w = b, after every transition
-        A = 1e-6 * np.eye(m)
         t0 = time.perf_counter()
+        KernelRLSTD(kernel, discount=task.discount, basis=basis).fit(Sx, Rx, Snx)
+        per_rls = (time.perf_counter() - t0) / len(Sx)
+        A = 1e-6 * np.eye(m)
         n_solve = 100
-        for t in range(n_solve):
-            u = RBF(1.0)(Sx[t][None], basis)[0]
-            v = u - task.discount * RBF(1.0)(Snx[t][None], basis)[0]
-            A += np.outer(u, v)
+        t0 = time.perf_counter()
+        for t in range(n_solve):  # the naive alternative: update A, re-solve A w = b
+            u = kernel(Sx[t][None], basis)[0]
+            A += np.outer(u, u - task.discount * kernel(Snx[t][None], basis)[0])
             np.linalg.solve(A, u)
         per_solve = (time.perf_counter() - t0) / n_solve
-        cost_rows.append([m, 1e6 * per, 1e6 * per_solve, per_solve / per])
+        cost_rows.append([m, 1e6 * per, 1e6 * per_rls, 1e6 * per_solve, per_solve / per])
     mm = np.array([r[0] for r in cost_rows], float)
-    tt = np.array([r[1] for r in cost_rows])
     big = mm >= 100
-    slope = (
-        float(np.polyfit(np.log(mm[big]), np.log(tt[big]), 1)[0])
-        if big.sum() >= 2
-        else (float("nan"))
-    )
+    slopes = [
+        float(
+            np.polyfit(
+                np.log(mm[big]), np.log([r[c] for r, b in zip(cost_rows, big, strict=True) if b]), 1
+            )[0]
+        )
+        for c in (1, 2)
+    ]
+    return {
+        "rows": rows,
+        "stream_rows": stream_rows,
+        "cost_rows": cost_rows,
+        "slope": slopes[0],
+        "slope_rls": slopes[1],
+        "n_transitions": len(S),
+    }
+
+
+@klstd_lqr.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    rows, cost = np.array(m["rows"], float), np.array(m["cost_rows"], float)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
-    arr = np.array(rows, float)
-    axes[0].plot(arr[:, 1], arr[:, 2], "o-", label="one pass, eqs. (10)-(11)")
-    axes[0].plot(arr[:, 1], arr[:, 3], "s-", label="LSTD on the ALD dictionary")
+    axes[0].plot(rows[:, 1], rows[:, 3], "o-", label="one pass, eqs. (10)-(11) as printed")
+    axes[0].plot(rows[:, 2], rows[:, 4], "s-", label="one pass, ALD coordinates (npml)")
+    axes[0].plot(rows[:, 2], rows[:, 5], "^--", label="batch LSTD on the same dictionary")
     axes[0].set_xlabel("dictionary size m")
     axes[0].set_ylabel("value RMSE / std of the true value")
-    axes[0].legend()
+    axes[0].set_yscale("log")
+    axes[0].legend(fontsize=8)
     axes[0].set_title("Value error against the exact LQR value")
-    c = np.array(cost_rows, float)
-    axes[1].loglog(c[:, 0], c[:, 1], "o-", label="recursive update (npml)")
-    axes[1].loglog(c[:, 0], c[:, 2], "s--", label="update A, re-solve")
-    axes[1].set_xticks(c[:, 0], [str(int(m)) for m in c[:, 0]])
+    axes[1].loglog(cost[:, 0], cost[:, 1], "o-", label="eqs. (10)-(11) recursion")
+    axes[1].loglog(cost[:, 0], cost[:, 2], "s-", label="ALD-coordinate recursion")
+    axes[1].loglog(cost[:, 0], cost[:, 3], "^--", label="update A, re-solve")
+    axes[1].set_xticks(cost[:, 0], [str(int(v)) for v in cost[:, 0]])
     axes[1].xaxis.set_minor_locator(plt.NullLocator())
     axes[1].set_xlabel("dictionary size m")
     axes[1].set_ylabel("time per transition (µs)")
-    axes[1].legend()
-    axes[1].set_title(f"Cost per transition (slope {slope:.2f} for m ≥ 100)")
-    best_one = min(r[2] for r in rows)
-    best_two = min(r[3] for r in rows)
+    axes[1].legend(fontsize=8)
+    axes[1].set_title(f"Cost per transition (slopes {m['slope']:.2f}, {m['slope_rls']:.2f})")
+    best_printed = float(rows[:, 3].min())
+    best_rls = float(rows[:, 4].min())
+    best_batch = float(rows[:, 5].min())
+    stream = m["stream_rows"]
+    printed_improves = stream[-1][1] < 0.8 * stream[0][1]
     return Result(
         summary=(
-            f"On {len(S)} transitions of a linear policy, LSTD on the dictionary chosen by "
-            f"ALD reaches a value RMSE of {best_two:.3f} of the value's spread; the one-pass "
-            f"recursion of eqs. (10)-(11), which never revisits earlier transitions when the "
-            f"dictionary grows, reaches {best_one:.3f}. A recursive update costs "
-            f"{cost_rows[-1][1]:.0f} µs at m = {sizes[-1]} (log-log slope {slope:.2f}), "
-            f"{cost_rows[-1][3]:.0f}x less than re-solving."
+            f"On {m['n_transitions']} transitions of a linear policy, the recursion of eqs. "
+            f"(10)-(11) as printed reaches a value RMSE of {best_printed:.3f} of the value's "
+            f"spread at best; npml's one-pass recursion in ALD coordinates reaches "
+            f"{best_rls:.3f}, batch LSTD on the same dictionary {best_batch:.3f}. Longer "
+            f"streams ({stream[0][0]} to {stream[-1][0]} transitions) take the printed "
+            f"recursion from {stream[0][1]:.3f} to {stream[-1][1]:.3f} and the ALD-coordinate "
+            f"one from {stream[0][2]:.3f} to {stream[-1][2]:.3f}. Both cost O(m²) per "
+            f"transition (log-log slopes {m['slope']:.2f} and {m['slope_rls']:.2f} for "
+            f"m ≥ 100), {m['cost_rows'][-1][4]:.0f}× less than re-solving at m = "
+            f"{int(cost[-1, 0])}."
         ),
         figures={"klstd": fig},
         tables=[
             Table(
-                "Value-function error (RMSE over 500 states, relative to the std of the "
-                "true value) by ALD threshold",
+                "Value-function error (RMSE over 500 states / std of the true value) by ALD "
+                "threshold",
                 [
                     "ALD threshold",
-                    "dictionary size",
-                    "one pass (eqs. 10-11)",
-                    "LSTD on the ALD dictionary",
-                    "recursive vs batch solve (max rel. diff)",
-                    "one pass (µs / transition)",
-                    "fixed dictionary (µs / transition)",
+                    "m (eqs. 10-11)",
+                    "m (ALD coords)",
+                    "eqs. (10)-(11)",
+                    "ALD coordinates (npml)",
+                    "batch LSTD, same dictionary",
+                    "µs / transition (10-11)",
+                    "µs / transition (ALD coords)",
                 ],
-                rows,
+                m["rows"],
+            ),
+            Table(
+                "Stream length (ALD threshold 0.01)",
+                ["transitions", "eqs. (10)-(11)", "ALD coordinates"],
+                m["stream_rows"],
             ),
             Table(
                 "Cost per transition on a fixed dictionary",
-                ["m", "recursive (µs)", "update + re-solve (µs)", "ratio"],
-                cost_rows,
+                [
+                    "m",
+                    "eqs. (10)-(11) (µs)",
+                    "ALD coords (µs)",
+                    "update + re-solve (µs)",
+                    "ratio re-solve / (10-11)",
+                ],
+                m["cost_rows"],
             ),
         ],
         comparisons=[
-            Comparison(
-                "cost per step reduced to O(k^2)",
-                "§2.5.2: from O(n^3) to O(n k^2)",
-                f"log-log slope {slope:.2f} of time per transition against m",
-                bool(slope < 2.3),
-                "Slope near 2 once the O(m^2) products dominate Python overhead.",
+            Comparison.judged(
+                "cost per step reduced to O(k²)",
+                "§2.5.2: from O(n³) to O(n k²)",
+                f"log-log slope {m['slope']:.2f} of time per transition against m",
+                m["slope"] < 2.3,
+                if_agrees="The time per transition grows like m² once the products dominate "
+                "Python overhead, as the report says.",
+                if_differs="The time per transition grows faster than m² on this machine.",
             ),
-            Comparison(
-                "the sparsified value function is accurate",
-                "§2.5.1: 'more stable and more precise' (no number given)",
-                f"one pass {best_one:.3f}, two passes {best_two:.3f} (relative RMSE)",
-                None,
-                "Our measurement: the one-pass bordered update loses accuracy when the "
-                "dictionary grows during learning; a second pass on the fixed "
-                "dictionary (same O(m^2) per transition) recovers exact LSTD.",
+            Comparison.judged(
+                "the one-pass update of eqs. (10)-(11) gives an accurate value function",
+                "§2.5.2 / §7: fast on-line updates to validate on larger systems (no number)",
+                f"eqs. (10)-(11): {best_printed:.3f}; batch LSTD on the same dictionary: "
+                f"{best_batch:.3f} (relative RMSE)",
+                best_printed < 2 * best_batch,
+                if_agrees="The printed recursion is within a factor 2 of batch LSTD.",
+                if_differs="The printed recursion is far less accurate than batch LSTD on its "
+                "own dictionary: when a state joins, A is bordered with the current "
+                "transition only, while every earlier transition also has a large kernel "
+                "value on the new state; the new weight is the TD error amplified by 1/v*. "
+                + (
+                    "More data helps it somewhat."
+                    if printed_improves
+                    else "More data does not fix it: additions keep happening late in the stream."
+                ),
+            ),
+            Comparison.judged(
+                "a one-pass O(m²) learner can match batch LSTD",
+                "§2.5.2's aim: on-line updates at O(nk²) cost (no number)",
+                f"ALD-coordinate recursion {best_rls:.3f} against batch {best_batch:.3f}",
+                best_rls < 1.5 * best_batch,
+                if_agrees="Representing states by their ALD projection coefficients (kernel "
+                "RLS, Engel et al.) bounds the approximation by the ALD threshold: one pass "
+                "at O(m²) per transition matches batch LSTD. This is npml's fix, not the "
+                "report's equations.",
+                if_differs="Even the ALD-coordinate recursion is worse than batch LSTD here.",
             ),
         ],
-        metrics={"rows": rows, "cost_rows": cost_rows, "slope": slope},
     )
+
+
+# ============================================================================ §2.5 on gym
+def _pendulum_policy(S):
+    # a damped, noisy controller: the value is smooth but not quadratic
+    return -0.3 * np.asarray(S)[:, 2:3]
+
+
+def _mc_values(
+    env_id, internal, policy_std, policy_mean, gamma, n_rollouts, horizon, rng, set_state
+):
+    """Large-sample Monte-Carlo value of each start state (the oracle off the LQ task)."""
+    import gymnasium as gym
+
+    import npml.envs  # noqa: F401
+
+    env = gym.make(env_id).unwrapped
+    out = np.zeros(len(internal))
+    se = np.zeros(len(internal))
+    disc = gamma ** np.arange(horizon)
+    for i, x in enumerate(internal):
+        rets = []
+        for _ in range(n_rollouts):
+            env.reset(seed=int(rng.integers(2**31)))
+            obs = set_state(env, x)
+            ret = np.zeros(horizon)
+            for t in range(horizon):
+                a = policy_mean(obs[None])[0] + policy_std * rng.standard_normal(1)
+                obs, r, term, _, _ = env.step(a.astype(np.float32))
+                ret[t] = r
+                if term:
+                    break
+            rets.append(ret @ disc)
+        out[i] = np.mean(rets)
+        se[i] = np.std(rets, ddof=1) / np.sqrt(n_rollouts)
+    return out, se
+
+
+def _set_pendulum(env, x):
+    env.state = np.array(x, float)
+    return env._get_obs()
+
+
+def _set_mountaincar(env, x):
+    env.state = np.array(x, float)
+    return np.array(env.state, dtype=np.float32)
+
+
+def _mountaincar_policy(S):
+    # push along the velocity: an energy-pumping controller that often reaches the flag
+    return np.where(np.asarray(S)[:, 1:2] >= 0, 1.0, -1.0)
+
+
+@experiment(
+    "rl",
+    "klstd-gym",
+    title="Kernel LSTD on Pendulum and MountainCar against large-sample Monte-Carlo values",
+    reproduces="Report §2.5.2 and §7 ('validate the fast on-line updates from eq. (11) for "
+    "larger real-life systems'): value of a fixed noisy policy learned in one pass from "
+    "gymnasium roll-outs, against Monte-Carlo values from many roll-outs per test state.",
+)
+def klstd_gym(ctx: Context) -> dict:
+    from ..rl import collect_rollouts
+
+    rows = []
+    specs = [
+        (
+            "Pendulum-v1",
+            _pendulum_policy,
+            0.5,
+            0.9,
+            RBF([0.5, 0.5, 2.0]),
+            _set_pendulum,
+            lambda S: np.c_[np.arctan2(S[:, 1], S[:, 0]), S[:, 2]],
+        ),
+        (
+            "MountainCarContinuous-v0",
+            _mountaincar_policy,
+            0.3,
+            0.95,
+            RBF([0.15, 0.015]),
+            _set_mountaincar,
+            lambda S: S,
+        ),
+    ]
+    n_train = 20 if ctx.quick else 60
+    n_test = 15 if ctx.quick else 40
+    n_mc = 8 if ctx.quick else 25
+    for env_id, mean_fn, std, gamma, kernel, set_state, to_internal in ctx.progress(specs, "tasks"):
+        rng = ctx.rng(env_id)
+
+        def act(S, r, mean_fn=mean_fn, std=std):
+            return mean_fn(S) + std * r.standard_normal((len(S), 1))
+
+        horizon = 200 if env_id.startswith("Pendulum") else 400
+        import gymnasium as gym
+
+        env = gym.wrappers.TimeLimit(gym.make(env_id).unwrapped, horizon)
+        data = collect_rollouts(env, act, n_episodes=n_train, random_state=rng)
+        test_idx = rng.choice(len(data), size=n_test, replace=False)
+        test_states = data.states[test_idx]
+        mc_horizon = int(np.ceil(np.log(1e-3) / np.log(gamma)))
+        exact, se = _mc_values(
+            env_id, to_internal(test_states), std, mean_fn, gamma, n_mc, mc_horizon, rng, set_state
+        )
+        for name, model in [
+            ("eqs. (10)-(11) as printed", KernelLSTD(kernel, discount=gamma, ald_threshold=1e-2)),
+            ("ALD coordinates (npml)", KernelRLSTD(kernel, discount=gamma, ald_threshold=1e-2)),
+        ]:
+            t0 = time.perf_counter()
+            model.fit(data)
+            sec = time.perf_counter() - t0
+            rows.append(
+                [
+                    env_id,
+                    name,
+                    model.n_basis_,
+                    _rel_rmse(model.predict(test_states), exact),
+                    1e6 * sec / len(data),
+                ]
+            )
+            if name.startswith("ALD"):
+                w = batch_lstd(
+                    kernel,
+                    model.basis_,
+                    data.states,
+                    data.rewards,
+                    data.next_states,
+                    discount=gamma,
+                    terminal=data.terminated,
+                    regularization=1e-6,
+                )
+                rows.append(
+                    [
+                        env_id,
+                        "batch LSTD, same dictionary",
+                        model.n_basis_,
+                        _rel_rmse(kernel(test_states, model.basis_) @ w, exact),
+                        None,
+                    ]
+                )
+        # the oracle's own noise: its standard errors relative to the values' spread
+        rows.append(
+            [
+                env_id,
+                "(Monte-Carlo oracle's standard error)",
+                None,
+                float(np.sqrt(np.mean(se**2)) / np.std(exact)),
+                None,
+            ]
+        )
+    return {"rows": rows, "n_train": n_train, "n_test": n_test, "n_mc": n_mc}
+
+
+@klstd_gym.render
+def _(m: dict, ctx: Context) -> Result:
+    rows = m["rows"]
+    by = {(r[0], r[1]): r[3] for r in rows}
+    comps = []
+    for env_id in ("Pendulum-v1", "MountainCarContinuous-v0"):
+        printed = by[(env_id, "eqs. (10)-(11) as printed")]
+        ald = by[(env_id, "ALD coordinates (npml)")]
+        batch = by[(env_id, "batch LSTD, same dictionary")]
+        comps.append(
+            Comparison.judged(
+                f"one-pass value learning on {env_id}",
+                "§7: validate the on-line updates of eq. (11) on larger systems (no number)",
+                f"relative RMSE: eqs. (10)-(11) {printed:.3f}, ALD coordinates {ald:.3f}, "
+                f"batch LSTD {batch:.3f}",
+                ald <= printed,
+                if_agrees="The bounded recursion is at least as accurate as the printed one.",
+                if_differs="Here the printed recursion is the more accurate one.",
+            )
+        )
+    return Result(
+        summary=(
+            f"Values of a fixed noisy policy learned in one pass from {m['n_train']} "
+            f"episodes, against Monte-Carlo values of {m['n_test']} test states "
+            f"({m['n_mc']} roll-outs each): "
+            + "; ".join(f"{r[0]} {r[1]}: {r[3]:.3f}" for r in rows if r[2] is not None)
+            + "."
+        ),
+        tables=[
+            Table(
+                "Value RMSE relative to the spread of the Monte-Carlo values",
+                ["task", "learner", "dictionary size", "relative RMSE", "µs per transition"],
+                rows,
+                note="The oracle row is the Monte-Carlo values' own standard error "
+                "relative to their spread: errors below it cannot be told apart.",
+            )
+        ],
+        comparisons=comps,
+    )
+
+
+# ============================================================================ §2.5.1
+@experiment(
+    "rl",
+    "laplacian-sparsification",
+    title="Dictionary selection for kernel LSTD: ALD alone, Laplacian admission and "
+    "replacement, k-NN and eSIG graphs, over several seeds",
+    reproduces="Report §2.5.1, eq. (9): the graph-Laplacian importance "
+    "mu(s_i) = sum_j A_ij (f(s_i) - f(s_j))^2 decides inclusion (admission) or dropping "
+    "(replacement) of dictionary states; graphs by k nearest neighbours and by the extended "
+    "sphere of influence; value error against the exact LQR value, its spread over seeds.",
+)
+def laplacian_sparsification(ctx: Context) -> dict:
+    task = LinearQuadraticTask()
+    seeds = range(2 if ctx.quick else 4)
+    caps = [10, 20] if ctx.quick else [10, 20, 40]
+    rules = {
+        "ALD only": {},
+        "Laplacian admission, k-NN": {"admission": "laplacian", "graph": "knn"},
+        "Laplacian admission, eSIG": {
+            "admission": "laplacian",
+            "graph": "esig",
+            "graph_neighbors": 1,
+        },
+        "Laplacian replacement, k-NN": {"replacement": "laplacian", "graph": "knn"},
+        "Laplacian replacement, eSIG": {
+            "replacement": "laplacian",
+            "graph": "esig",
+            "graph_neighbors": 1,
+        },
+    }
+    err = {(c, r): [] for c in caps for r in rules}
+    grid_rng = ctx.rng("grid")
+    grid = grid_rng.normal(scale=0.7, size=(500, 2))
+    exact = task.value(grid, _GAIN, _ACTION_STD)
+    jobs = [(s, c, r) for s in seeds for c in caps for r in rules]
+    data = {}
+    for s in seeds:
+        data[s] = task.rollouts(
+            _GAIN,
+            n_episodes=25 if ctx.quick else 50,
+            horizon=60,
+            action_std=_ACTION_STD,
+            random_state=ctx.rng(f"seed{s}"),
+        )
+    for s, c, r in ctx.progress(jobs, "seeds x sizes x rules"):
+        S, _, R, Sn = data[s]
+        model = KernelRLSTD(
+            RBF(1.0), discount=task.discount, ald_threshold=1e-3, max_basis=c, **rules[r]
+        ).fit(S, R, Sn)
+        w = batch_lstd(
+            RBF(1.0), model.basis_, S, R, Sn, discount=task.discount, regularization=1e-6
+        )
+        err[(c, r)].append(_rel_rmse(RBF(1.0)(grid, model.basis_) @ w, exact))
+    rows = []
+    for c in caps:
+        for r in rules:
+            e = np.array(err[(c, r)])
+            rows.append(
+                [
+                    c,
+                    r,
+                    float(np.median(e)),
+                    float(np.std(e)),
+                    float(np.percentile(e, 75) - np.percentile(e, 25)),
+                ]
+            )
+    return {"rows": rows, "n_seeds": len(seeds), "caps": caps, "rules": list(rules)}
+
+
+@laplacian_sparsification.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    rows = m["rows"]
+    tab = {(r[0], r[1]): r for r in rows}
+    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
+    for i, rule in enumerate(m["rules"]):
+        med = [tab[(c, rule)][2] for c in m["caps"]]
+        sd = [tab[(c, rule)][3] for c in m["caps"]]
+        ax.errorbar(
+            np.array(m["caps"]) * (1 + 0.03 * (i - 2)),
+            med,
+            yerr=sd,
+            marker="o",
+            capsize=3,
+            label=rule,
+        )
+    ax.set_xscale("log")
+    ax.set_xticks(m["caps"], [str(c) for c in m["caps"]])
+    ax.set_xlabel("dictionary size")
+    ax.set_ylabel("value RMSE / std (median ± std over seeds)")
+    ax.legend(fontsize=7)
+    ax.set_title("LSTD on the chosen dictionary, linear-quadratic task")
+    wins_precise = sum(
+        min(tab[(c, r)][2] for r in m["rules"] if r != "ALD only") < tab[(c, "ALD only")][2]
+        for c in m["caps"]
+    )
+    wins_stable = sum(
+        min(tab[(c, r)][3] for r in m["rules"] if r != "ALD only") < tab[(c, "ALD only")][3]
+        for c in m["caps"]
+    )
+    n = len(m["caps"])
+    return Result(
+        summary=(
+            f"Over {m['n_seeds']} seeds, the best Laplacian rule is more precise than ALD alone "
+            f"(median relative RMSE of LSTD on the chosen dictionary) at {wins_precise} of {n} "
+            f"dictionary sizes and more stable (smaller spread over seeds) at {wins_stable} of "
+            f"{n}."
+        ),
+        figures={"laplacian": fig},
+        tables=[
+            Table(
+                "Value RMSE relative to the std of the true value (LSTD on the chosen "
+                "dictionary), over seeds",
+                ["dictionary size", "selection", "median", "std over seeds", "interquartile range"],
+                rows,
+                note="eSIG: npml's reading, the sphere-of-influence graph of order 1 "
+                "(nearest-neighbour balls that intersect); k-NN: 5 neighbours. "
+                "Learner: the ALD-coordinate recursion (KernelRLSTD).",
+            )
+        ],
+        comparisons=[
+            Comparison.judged(
+                "Laplacian sparsification gives more precise value functions",
+                "§2.5.1: 'more precise when compared to the results of the classical methods'",
+                f"best Laplacian rule better in {wins_precise} of {n} sizes",
+                wins_precise > n / 2,
+                if_agrees="Holds at most dictionary sizes on this task.",
+                if_differs="Not on this task: on a smooth quadratic value the criterion puts "
+                "states where V is steep, which is not where the error is largest.",
+            ),
+            Comparison.judged(
+                "... and more stable ones",
+                "§2.5.1: 'the new functions are more stable'",
+                f"smaller spread over seeds in {wins_stable} of {n} sizes",
+                wins_stable > n / 2,
+                if_agrees="The spread over seeds is smaller with a Laplacian rule at most sizes.",
+                if_differs="The spread over seeds is not smaller with the Laplacian rules here.",
+            ),
+        ],
+    )
+
+
+# ============================================================================ §2.2.2
+_PG_GAIN = np.array([[-0.5, -0.5]])
+_PG_STD, _PG_H = 0.3, 30
+_PG_ROWS = {
+    "mc": "Monte-Carlo returns (eq. 3)",
+    "mc-mean": "Monte-Carlo, mean-return baseline",
+    "reinforce": "REINFORCE, path returns (BQ's like-for-like)",
+    "oracle": "exact Q at the sampled actions (eq. 4, ideal)",
+    "gp": "GP action values (eq. 4)",
+    "gp-cf": "GP action values, cross-fitted GP baseline",
+    "mc-cf": "Monte-Carlo, cross-fitted GP baseline",
+    "all-action": "all-action gradient, GP (npml's extension)",
+    "bq": "Bayesian quadrature, Model 1 (G&E 2007; extension)",
+}
+
+
+def _reinforce(policy, data: Transitions, discount: float) -> np.ndarray:
+    score = policy.log_prob_gradient(data.states, data.actions)
+    U = np.zeros((data.n_episodes, score.shape[1]))
+    np.add.at(U, data.episode_index(), score)
+    return (data.episode_returns(discount)[:, None] * U).mean(0)
 
 
 @experiment(
     "rl",
     "pg-variance",
-    title="Policy-gradient estimates with Monte-Carlo and GP action values",
-    reproduces="Report §2.2.2, eqs. (3)-(4): the likelihood-ratio gradient with Monte-Carlo "
-    "returns against the same gradient with the GP posterior mean of Q (sparse on-line GP on "
-    "(s, a) -> return), for a linear Gaussian policy on the linear-quadratic task, against "
-    "the exact gradient of the closed-form expected return.",
+    title="Policy-gradient estimates: Monte-Carlo, GP action values, GP baselines, all-action "
+    "and Bayesian quadrature against the exact gradient",
+    reproduces="Report §2.2.2, eqs. (3)-(4), measured as the Bayesian policy gradient papers "
+    "do: mean squared error and angle of the estimate against the true gradient (closed form "
+    "on the linear-quadratic task), against the number of roll-outs, over many repetitions, "
+    "for several levels of return noise; variance and paired bias.",
 )
-def pg_variance(ctx: Context) -> Result:
+def pg_variance(ctx: Context) -> dict:
+    from ..gaussian_process import SparseOnlineGPRegressor
+
+    policy = LinearGaussianPolicy(_PG_GAIN, _PG_STD)
+    noises = [0.0, 5.0] if ctx.quick else [0.0, 2.0, 5.0, 10.0]
+    episodes = [5, 20] if ctx.quick else [5, 10, 20, 40]
+    reps = 4 if ctx.quick else 12
+    out = {"noises": noises, "episodes": episodes, "reps": reps, "cells": []}
+    base = LinearQuadraticTask()
+    exact = base.expected_return_gradient(_PG_GAIN, horizon=_PG_H, action_std=_PG_STD).ravel()
+    out["exact"] = exact
+    pilot_rng = ctx.rng("pilot")
+    for noise in ctx.progress(noises, "return noise"):
+        task = LinearQuadraticTask(reward_noise_std=noise)
+        # GP hyperparameters by marginal likelihood once per noise level, on a pilot batch
+        pilot = Transitions.from_arrays(
+            *task.rollouts(
+                _PG_GAIN, n_episodes=30, horizon=_PG_H, action_std=_PG_STD, random_state=pilot_rng
+            )[:3],
+            episode_length=_PG_H,
+        )
+        fit = GPPolicyGradient("gp", discount=task.discount, random_state=ctx.seed_for("gp"))
+        fit.gradient(policy, pilot)
+        reg = SparseOnlineGPRegressor(
+            fit.q_model_.kernel_, alpha=fit.q_model_.noise_variance_, capacity=150, tol=1e-3
+        )
+        share = _noise_share(task, noise, pilot_rng)
+
+        def q_exact(S, A, steps, task=task):
+            return task.action_value(S, A, steps, _PG_GAIN, horizon=_PG_H, action_std=_PG_STD)
+
+        g = task.discount
+        ests = {
+            "mc": GPPolicyGradient("mc", discount=g),
+            "mc-mean": GPPolicyGradient("mc", baseline="mean", discount=g),
+            "oracle": GPPolicyGradient("oracle", q_function=q_exact, discount=g),
+            "gp": GPPolicyGradient("gp", regressor=reg, discount=g),
+            "gp-cf": GPPolicyGradient("gp", baseline="crossfit", regressor=reg, discount=g),
+            "mc-cf": GPPolicyGradient("mc", baseline="crossfit", regressor=reg, discount=g),
+            "all-action": GPPolicyGradient("all-action", regressor=reg, discount=g),
+            "bq": GPPolicyGradient("bq", discount=g),
+        }
+        ls = np.asarray(fit.q_model_.kernel_.k2.length_scale, float)
+        for n in episodes:
+            grads = {k: [] for k in _PG_ROWS}
+            for rep in range(reps):
+                data = Transitions.from_arrays(
+                    *task.rollouts(
+                        _PG_GAIN,
+                        n_episodes=n,
+                        horizon=_PG_H,
+                        action_std=_PG_STD,
+                        random_state=ctx.rng(f"{noise}-{n}-{rep}"),
+                    )[:3],
+                    episode_length=_PG_H,
+                )
+                for k, est in ests.items():
+                    grads[k].append(est.gradient(policy, data))
+                grads["reinforce"].append(_reinforce(policy, data, g))
+            out["cells"].append(
+                {
+                    "noise": noise,
+                    "episodes": n,
+                    "share": share,
+                    "length_scales": ls,
+                    "grads": {k: np.array(v) for k, v in grads.items()},
+                }
+            )
+    return out
+
+
+def _noise_share(task, noise, rng) -> float:
+    """Share of the return's variance that is reward noise (Monte-Carlo, 400 episodes)."""
+    clean = LinearQuadraticTask(reward_noise_std=0.0)
+    R = clean.rollouts(
+        _PG_GAIN, n_episodes=400, horizon=_PG_H, action_std=_PG_STD, random_state=rng
+    )[2].reshape(400, _PG_H)
+    ret = R @ (task.discount ** np.arange(_PG_H))
+    noise_var = noise**2 * np.sum(task.discount ** (2 * np.arange(_PG_H)))
+    return float(noise_var / (noise_var + ret.var()))
+
+
+def _pg_stats(G: np.ndarray, exact: np.ndarray, mc: np.ndarray) -> dict:
+    n2 = float(exact @ exact)
+    err = G - exact
+    cos = G @ exact / np.maximum(np.linalg.norm(G, axis=1), 1e-300) / np.sqrt(n2)
+    d = G - mc  # paired with the Monte-Carlo estimate of the same roll-outs
+    bias = G.mean(0) - exact
+    se = G.std(0, ddof=1) / np.sqrt(len(G)) if len(G) > 1 else np.full_like(exact, np.inf)
+    return {
+        "mse": float(np.mean((err**2).sum(1)) / n2),
+        "var": float(G.var(0).sum() / n2),
+        "bias": float(np.linalg.norm(bias) / np.sqrt(n2)),
+        "bias_z": float(np.max(np.abs(bias) / np.maximum(se, 1e-300))),
+        "paired": float(np.linalg.norm(d.mean(0)) / np.sqrt(n2)),
+        "angle": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean()),
+    }
+
+
+@pg_variance.render
+def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
 
-    from ..rl import GPPolicyGradient, LinearGaussianPolicy
-
-    task = LinearQuadraticTask()
-    gain, std, horizon = np.array([[-0.5, -0.5]]), 0.3, 30
-    policy = LinearGaussianPolicy(gain, std)
-
-    exact = task.expected_return_gradient(gain, horizon=horizon, action_std=std)
-    configs = {
-        "Monte-Carlo returns (eq. 3)": ("mc", None),
-        "GP action values (eq. 4)": ("gp", None),
-        "Monte-Carlo, mean-return baseline": ("mc", "mean"),
-        "Monte-Carlo, GP state baseline (npml)": ("mc", "gp"),
-        "GP advantages (npml)": ("gp", "gp"),
-    }
-    episodes = [10] if ctx.quick else [5, 20]
-    n_batches = 4 if ctx.quick else 20
-    rows, spread = [], {}
-    jobs = [(n, b) for n in episodes for b in range(n_batches)]
-    grads = {(n, name): [] for n in episodes for name in configs}
-    for n, b in ctx.progress(jobs, "policy-gradient batches"):
-        S, A, R, _ = task.rollouts(
-            gain,
-            n_episodes=n,
-            horizon=horizon,
-            action_std=std,
-            random_state=1000 * ctx.seed + 17 * n + b,
-        )
-        for name, (est, base) in configs.items():
-            g = GPPolicyGradient(est, baseline=base, discount=task.discount).gradient(
-                policy, S, A, R, horizon
+    exact = np.asarray(m["exact"])
+    stats = {}
+    for cell in m["cells"]:
+        mc = np.asarray(cell["grads"]["mc"])
+        for k in _PG_ROWS:
+            stats[(cell["noise"], cell["episodes"], k)] = _pg_stats(
+                np.asarray(cell["grads"][k]), exact, mc
             )
-            grads[(n, name)].append(g.ravel())
-    norm = float(np.linalg.norm(exact))
-    for n in episodes:
-        for name in configs:
-            G = np.array(grads[(n, name)])
-            bias = float(np.linalg.norm(G.mean(0) - exact.ravel()) / norm)
-            var = float(G.var(0).sum() / norm**2)
-            rmse = float(np.sqrt(np.mean(np.sum((G - exact.ravel()) ** 2, 1))) / norm)
-            rows.append([n, name, bias, var, rmse])
-            spread[(n, name)] = var
-    fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
-    names = list(configs)
-    for i, n in enumerate(episodes):
-        ax.bar(
-            np.arange(len(names)) + 0.38 * (i - (len(episodes) - 1) / 2),
-            [spread[(n, k)] for k in names],
-            width=0.38,
-            label=f"{n} episodes per batch",
-        )
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(names)), [k.replace(" (", "\n(") for k in names], fontsize=7)
-    ax.set_ylabel("variance / ||exact gradient||²")
-    ax.legend()
-    ax.set_title("Spread of the gradient estimates over independent batches")
-    n0 = episodes[-1]
-    v_mc = spread[(n0, "Monte-Carlo returns (eq. 3)")]
-    v_gp = spread[(n0, "GP action values (eq. 4)")]
-    v_base = spread[(n0, "Monte-Carlo, GP state baseline (npml)")]
-    by_name = {(r[0], r[1]): r for r in rows}
-    bias_base = by_name[(n0, "Monte-Carlo, GP state baseline (npml)")][2]
-    rmse_base = by_name[(n0, "Monte-Carlo, GP state baseline (npml)")][4]
-    rmse_mc = by_name[(n0, "Monte-Carlo returns (eq. 3)")][4]
+    shares = {c["noise"]: c["share"] for c in m["cells"]}
+    noises, episodes = m["noises"], m["episodes"]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), layout="constrained")
+    hi = noises[-1]
+    for k, label in _PG_ROWS.items():
+        axes[0].loglog(episodes, [stats[(hi, n, k)]["mse"] for n in episodes], "o-", label=label)
+    axes[0].set_xticks(episodes, [str(n) for n in episodes])
+    axes[0].xaxis.set_minor_locator(plt.NullLocator())
+    axes[0].set_xlabel("roll-outs per estimate")
+    axes[0].set_ylabel("MSE / ||true gradient||²")
+    axes[0].set_title(
+        f"Return noise σ = {hi:g} per step ({100 * shares[hi]:.0f}% of the return variance)",
+        fontsize=9,
+    )
+    n0 = episodes[min(1, len(episodes) - 1)]
+    for k in ("mc", "oracle", "gp", "mc-cf", "all-action"):
+        ratio = [stats[(z, n0, k)]["var"] / stats[(z, n0, "mc")]["var"] for z in noises]
+        axes[1].plot([100 * shares[z] for z in noises], ratio, "o-", label=_PG_ROWS[k])
+    axes[1].set_yscale("log")
+    axes[1].set_xlabel("reward noise, % of the return's variance")
+    axes[1].set_ylabel("variance / variance of eq. (3)")
+    axes[1].set_title(f"Variance ratio against return noise ({n0} roll-outs)", fontsize=9)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
+    rows = []
+    for z in noises:
+        for n in episodes:
+            for k, label in _PG_ROWS.items():
+                s = stats[(z, n, k)]
+                rows.append(
+                    [
+                        z,
+                        n,
+                        label,
+                        s["mse"],
+                        s["var"],
+                        s["bias"],
+                        s["bias_z"],
+                        s["paired"],
+                        s["angle"],
+                    ]
+                )
+    # verdicts on the noisiest setting with the most roll-outs
+    nN = episodes[-1]
+    v_mc = stats[(hi, nN, "mc")]["var"]
+    v_gp = stats[(hi, nN, "gp")]["var"]
+    v_or = stats[(hi, nN, "oracle")]["var"]
+    v_or0 = stats[(noises[0], nN, "oracle")]["var"] / stats[(noises[0], nN, "mc")]["var"]
+    v_cf = stats[(hi, nN, "mc-cf")]["var"]
+    cf_z = stats[(hi, nN, "mc-cf")]["bias_z"]
+    aa = stats[(hi, nN, "all-action")]
+    bq, rf = stats[(hi, nN, "bq")], stats[(hi, nN, "reinforce")]
     return Result(
         summary=(
-            f"With {n0} episodes per batch the GP action values of eq. (4) change the variance "
-            f"of the gradient estimate by a factor {v_gp / v_mc:.2f} against Monte-Carlo "
-            f"returns (eq. 3); the variance comes from the large mean of Q multiplying a "
-            f"zero-mean score, which smoothing Q does not remove. Using the same GP as a "
-            f"state baseline, Q_GP(s, K s), divides it by {v_mc / v_base:.0f}, at a relative "
-            f"bias of {bias_base:.2f} (the baseline is fitted on the same roll-outs, so it is "
-            f"not independent of the sampled actions); relative RMSE {rmse_mc:.2f} (eq. 3) "
-            f"against {rmse_base:.2f}."
+            f"With {nN} roll-outs and return noise at {100 * shares[hi]:.0f}% of the return's "
+            f"variance, the GP action values of eq. (4) change the gradient's variance by "
+            f"×{v_gp / v_mc:.2f} against Monte-Carlo returns; even the exact Q at the sampled "
+            f"actions gives ×{v_or / v_mc:.2f} (×{v_or0:.2f} without reward noise): the "
+            f"variance comes from the score times V(s), which only a baseline removes. The "
+            f"cross-fitted GP baseline gives ×{v_cf / v_mc:.2f} with no detectable bias "
+            f"(largest |bias|/SE {cf_z:.1f}); npml's all-action gradient has MSE "
+            f"{aa['mse']:.2f} (MC {stats[(hi, nN, 'mc')]['mse']:.1f}) at relative bias "
+            f"{aa['bias']:.2f} and mean angle {aa['angle']:.0f}°."
         ),
         figures={"pg_variance": fig},
         tables=[
             Table(
-                f"Gradient estimates over {n_batches} independent batches, relative to the exact "
-                "gradient (finite differences of the closed-form expected return)",
+                f"Gradient estimates over {m['reps']} independent batches per cell, relative to "
+                "the exact gradient (finite differences of the closed-form expected return)",
                 [
-                    "episodes per batch",
+                    "reward noise σ",
+                    "roll-outs",
                     "estimator",
-                    "relative bias",
-                    "relative variance",
-                    "relative RMSE",
+                    "MSE",
+                    "variance",
+                    "|bias|",
+                    "max |bias| / SE",
+                    "|paired diff. to eq. 3|",
+                    "mean angle (°)",
                 ],
                 rows,
                 note="Linear Gaussian policy a = K s + 0.3 e, K = [-0.5, -0.5], horizon 30, "
-                "discount 0.95; every estimator weights step t by gamma^t (the report's eqs. 3-4 "
-                "omit it, which biases the estimate of the discounted objective's gradient).",
+                "discount 0.95; all normalised by ||true gradient||². GP of Q on (standardised s, "
+                "(a - Ks)/0.3): ARD RBF, hyperparameters by marginal likelihood once per noise "
+                "level on a pilot batch, sparse on-line GP with 150 basis vectors. 'Paired' is "
+                "the mean difference to eq. (3) on the same roll-outs.",
             )
         ],
         comparisons=[
-            Comparison(
+            Comparison.judged(
                 "GP action values reduce the variance of the policy gradient",
                 "§2.2.2: 'the variance of the estimation can be significantly reduced'",
-                f"variance ratio GP / MC = {v_gp / v_mc:.2f}; GP baseline / MC = "
-                f"{v_base / v_mc:.3f}",
-                bool(v_gp < 0.5 * v_mc),
-                "On this task eq. (4) as stated does not reduce the variance much; the GP does "
-                "when it serves as a baseline. The report's tasks and GP settings are not given.",
-            )
+                f"variance ×{v_gp / v_mc:.2f} (eq. 4) and ×{v_or / v_mc:.2f} (exact Q) against "
+                "eq. (3)",
+                v_gp < 0.5 * v_mc,
+                if_agrees="With enough return noise, eq. (4) halves the variance or better.",
+                if_differs="Eq. (4) as stated does not: even the exact Q evaluated at the "
+                "sampled actions leaves the variance that comes from the score times V(s). "
+                "The task can show a reduction (the baseline rows do), so the claim needs a "
+                "baseline, not only a smoother Q.",
+            ),
+            Comparison.judged(
+                "a GP baseline fitted on other episodes removes variance without bias",
+                "npml's reading of §2.2.2 (the GP as a baseline; not in the report)",
+                f"variance ×{v_cf / v_mc:.2f}, largest |bias|/SE {cf_z:.1f}",
+                v_cf < 0.5 * v_mc and cf_z < 3.5,
+                if_agrees="Cross-fitting makes the baseline independent of each episode's "
+                "actions, so the estimate stays unbiased while the variance drops.",
+                if_differs="The cross-fitted baseline does not both halve the variance and "
+                "stay unbiased here.",
+            ),
+            Comparison.judged(
+                "Bayesian quadrature beats Monte-Carlo on gradient MSE",
+                "Ghavamzadeh & Engel 2007 (not the report): BQ has lower MSE than MC for "
+                "few sample paths",
+                f"MSE: BQ {bq['mse']:.1f}, REINFORCE on path returns {rf['mse']:.1f}",
+                bq["mse"] < rf["mse"],
+                if_agrees="BQ (quadratic Fisher kernel) is more accurate than the path-return "
+                "Monte-Carlo estimate it replaces.",
+                if_differs="Not here: with a time-varying state distribution and the Fisher "
+                "information estimated from the same few paths, the quadratic Fisher kernel "
+                "does not help.",
+            ),
         ],
-        metrics={"rows": rows, "exact_gradient": exact.ravel().tolist()},
     )
 
 
-def _maze_value(grid: int = 101):
-    """Exact value -(shortest-path distance to the goal) of a unit square with a wall."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import dijkstra
+# ============================================================================ §2.1-2.2
+def _lq_learning(ctx: Context, methods: dict, seeds, n_iter: int):
+    from ..rl import PolicyGradientLearner
+    from ..rl.tasks import METHODS
 
-    xs = np.linspace(0.0, 1.0, grid)
-    cells = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
-    free = ~_in_wall(cells)
-    index = -np.ones(len(cells), int)
-    index[free] = np.arange(free.sum())
-    ij = np.arange(grid * grid).reshape(grid, grid)
-    rows, cols, w = [], [], []
-    for dx, dy in [(1, 0), (0, 1), (1, 1), (1, -1)]:
-        # every cell (i, j) paired with (i + dx, j + dy) inside the grid
-        i0, i1 = 0, grid - dx
-        j0, j1 = max(0, -dy), grid - max(0, dy)
-        a = ij[i0:i1, j0:j1].ravel()
-        b = ij[i0 + dx : i1 + dx, j0 + dy : j1 + dy].ravel()
-        ok = free[a] & free[b]
-        rows.append(index[a[ok]])
-        cols.append(index[b[ok]])
-        w.append(np.full(ok.sum(), np.hypot(dx, dy) / (grid - 1)))
-    G = sp.coo_matrix(
-        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(free.sum(), free.sum()),
-    ).tocsr()
-    goal = index[ij[round(0.9 * (grid - 1)), round(0.1 * (grid - 1))]]
-    dist = dijkstra(G, directed=False, indices=goal)
-
-    def value(P):
-        i = np.clip(np.rint(P[:, 0] * (grid - 1)).astype(int), 0, grid - 1)
-        j = np.clip(np.rint(P[:, 1] * (grid - 1)).astype(int), 0, grid - 1)
-        return -dist[index[ij[i, j]]]
-
-    return value
-
-
-def _in_wall(P):
-    return (np.abs(P[:, 0] - 0.5) < 0.05) & (P[:, 1] < 0.75)
-
-
-@experiment(
-    "rl",
-    "manifold-maze",
-    title="Shortest-path kernel GP against the Euclidean GP on a value function with a wall",
-    reproduces="Report §2.3, eqs. (5)-(6): the value function -(distance to the goal) of a "
-    "square with a wall is discontinuous across the wall; a GP with the Gaussian kernel of "
-    "shortest paths along the epsilon-graph of the visited states, against a GP with the "
-    "Euclidean RBF kernel (hyperparameters by marginal likelihood).",
-)
-def manifold_maze(ctx: Context) -> Result:
-    import matplotlib.pyplot as plt
-    from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import ConstantKernel, WhiteKernel
-
-    from ..rl import ShortestPathGPRegressor
-
-    value = _maze_value()
-    rng = ctx.rng(60)
-
-    def sample(n):
-        P = rng.uniform(size=(3 * n, 2))
-        return P[~_in_wall(P)][:n]
-
-    n = 300 if ctx.quick else 600
-    X, Xval, Xte = sample(n), sample(300), sample(2000)
-    y = value(X) + 0.01 * rng.standard_normal(len(X))
-    yte = value(Xte)
-    band = (np.abs(Xte[:, 0] - 0.5) < 0.15) & (Xte[:, 1] < 0.75)
-    rbf = GaussianProcessRegressor(
-        ConstantKernel(1.0) * RBF(0.2) + WhiteKernel(1e-3), normalize_y=True
-    ).fit(X, y)
-    # the graph GP's hyperparameters by validation (its kernel has no likelihood gradient)
-    best, grid_rows = None, []
-    for eps in ctx.progress([0.06, 0.08, 0.1], "shortest-path GP grid"):
-        for ls in (0.2, 0.4):
-            for amp in (0.1, 1.0):
-                m = ShortestPathGPRegressor(epsilon=eps, length_scale=ls, amplitude=amp).fit(X, y)
-                err = float(np.sqrt(np.mean((m.predict(Xval) - value(Xval)) ** 2)))
-                grid_rows.append([eps, ls, amp, m.n_components_, m.psd_correction_, err])
-                if best is None or err < best[0]:
-                    best = (err, m)
-    sp_gp = best[1]
-    rows = []
-    preds = {}
-    for name, model in [
-        ("Euclidean RBF GP (scikit-learn)", rbf),
-        ("shortest-path kernel GP (eq. 5)", sp_gp),
-    ]:
-        e = model.predict(Xte) - yte
-        preds[name] = model
-        rows.append([name, float(np.sqrt(np.mean(e**2))), float(np.sqrt(np.mean(e[band] ** 2)))])
-    g = np.linspace(0, 1, 80)
-    P = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
-    wall = _in_wall(P)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), layout="constrained")
-    panels = [("true value", value(P))] + [(k, m.predict(P)) for k, m in preds.items()]
-    for ax, (title, Z) in zip(axes, panels, strict=True):
-        Z = np.where(wall, np.nan, Z).reshape(80, 80)
-        im = ax.imshow(Z.T, origin="lower", extent=(0, 1, 0, 1), vmin=-1.6, vmax=0, cmap="viridis")
-        ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=axes, shrink=0.8)
-    rbf_band, sp_band = rows[0][2], rows[1][2]
-    return Result(
-        summary=(
-            f"On {len(X)} noisy samples of a value function with a wall, the shortest-path "
-            f"kernel GP reaches a test RMSE of {rows[1][1]:.3f} ({sp_band:.3f} within 0.15 of "
-            f"the wall) against {rows[0][1]:.3f} ({rbf_band:.3f}) for the Euclidean RBF GP. "
-            f"The graph kernel is not positive semi-definite: its kernel matrix needed a "
-            f"diagonal shift of {sp_gp.psd_correction_:.3f} (amplitude "
-            f"{sp_gp.amplitude}), which acts as extra noise."
-        ),
-        figures={"maze": fig},
-        tables=[
-            Table(
-                "Test RMSE of the value function (2000 states; band: |x - 0.5| < 0.15, "
-                "below the wall's end)",
-                ["model", "RMSE", "RMSE near the wall"],
-                rows,
-            ),
-            Table(
-                "Shortest-path GP validation grid",
-                [
-                    "epsilon",
-                    "length scale",
-                    "amplitude",
-                    "graph components",
-                    "PSD shift",
-                    "validation RMSE",
-                ],
-                grid_rows,
-            ),
-        ],
-        comparisons=[
-            Comparison(
-                "a manifold kernel represents value functions with discontinuities better",
-                "§2.3 (no number given)",
-                f"near the wall: shortest-path GP {sp_band:.3f}, Euclidean GP {rbf_band:.3f}",
-                bool(sp_band < rbf_band),
-                f"Near the wall the graph GP is {'better' if sp_band < rbf_band else 'worse'} "
-                f"({sp_band:.3f} against {rbf_band:.3f}); over the whole square it is "
-                f"{'better' if rows[1][1] < rows[0][1] else 'worse'} ({rows[1][1]:.3f} against "
-                f"{rows[0][1]:.3f}). The Gaussian of a graph distance is not a valid kernel in "
-                "2-D; the diagonal shift that makes it usable acts as extra noise everywhere, "
-                "while the Euclidean GP adapts its length scale to the jump.",
-            )
-        ],
-        metrics={"rows": rows, "grid": grid_rows},
-    )
+    task = LinearQuadraticTask()
+    H, std = 30, 0.3
+    curves = {}
+    jobs = [(name, s) for name in methods for s in seeds]
+    for name, seed in ctx.progress(jobs, "learning runs"):
+        kwargs, exploration = METHODS[methods[name][0]]
+        est = GPPolicyGradient(
+            discount=task.discount,
+            capacity=60,
+            reuse=methods[name][1],
+            random_state=ctx.seed_for(name),
+            **kwargs,
+        )
+        learner = PolicyGradientLearner(
+            "npml/LinearQuadratic-v0",
+            LinearGaussianPolicy(np.array([[-0.2, -0.2]]), std),
+            estimator=est,
+            exploration=exploration,
+            episodes_per_iter=10,
+            learning_rate=0.05,
+            random_state=ctx.seed_for(f"{name}-{seed}"),
+        )
+        J = [task.expected_return(learner.policy.gain, horizon=H, action_std=std)]
+        for _ in range(n_iter):
+            learner.learn(1)  # one iteration of 10 episodes
+            try:
+                J.append(task.expected_return(learner.policy_.gain, horizon=H, action_std=std))
+            except ValueError:
+                J.append(float("nan"))
+        curves.setdefault(name, []).append(J)
+    J_opt = task.expected_return(task.optimal_gain(), horizon=H, action_std=std)
+    return {k: np.array(v) for k, v in curves.items()}, float(J_opt)
 
 
 @experiment(
     "rl",
     "pg-learning",
-    title="Policy-gradient learning with Monte-Carlo and GP-based gradient estimates",
-    reproduces="Report §2.2 (GP-assisted policy gradients): expected return of the linear "
-    "Gaussian policy along normalised gradient ascent, with the estimators of eqs. (3)-(4) "
-    "and the GP state baseline, against the optimal LQR return.",
+    title="Policy-gradient learning on the linear-quadratic oracle: Monte-Carlo, GP action "
+    "values, GP baseline, GP-variance (eq. 1) and Gibbs (eq. 2) exploration",
+    reproduces="Report §2.1-2.2 (eqs. 1-4 inside the learning loop): exact expected return "
+    "of the linear Gaussian policy along Adam steps, median and quartiles over seeds, "
+    "against the optimal LQR return; §2.1's re-use of the GP across iterations.",
 )
-def pg_learning(ctx: Context) -> Result:
+def pg_learning(ctx: Context) -> dict:
+    methods = {
+        "Monte-Carlo (eq. 3)": ("mc", False),
+        "GP action values (eq. 4)": ("gp", False),
+        "cross-fitted GP baseline": ("gp-baseline", False),
+        "GP-variance exploration (eq. 1), GP baseline": ("gp-variance", False),
+        "Gibbs exploration (eq. 2), all-action gradient": ("gibbs", False),
+    }
+    if not ctx.quick:
+        methods["GP action values, GP re-used (§2.1)"] = ("gp", True)
+    seeds = range(2 if ctx.quick else 5)
+    n_iter = 4 if ctx.quick else 10
+    curves, J_opt = _lq_learning(ctx, methods, seeds, n_iter)
+    return {
+        "curves": curves,
+        "J_opt": J_opt,
+        "steps_per_iter": 300,
+        "n_iter": n_iter,
+        "n_seeds": len(seeds),
+    }
+
+
+@pg_learning.render
+def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
 
-    from ..rl import GPPolicyGradient, LinearGaussianPolicy
-
-    task = LinearQuadraticTask()
-    std, horizon, episodes = 0.3, 30, 10
-    g = task.discount
-    K_opt = task.optimal_gain()
-    J_opt = task.expected_return(K_opt, horizon=horizon, action_std=std)
-    n_iter = 10 if ctx.quick else 25
-    seeds = [0] if ctx.quick else [0, 1, 2]
-    configs = {
-        "Monte-Carlo returns (eq. 3)": ("mc", None, False),
-        "GP action values (eq. 4)": ("gp", None, False),
-        "Monte-Carlo, GP state baseline (npml)": ("mc", "gp", False),
-        "GP state baseline, GP re-used across iterations (§2.1)": ("mc", "gp", True),
-    }
-    curves = {name: [] for name in configs}
-    jobs = [(name, seed) for name in configs for seed in seeds]
-    for name, seed in ctx.progress(jobs, "gradient ascent"):
-        est, base, reuse = configs[name]
-        estimator = GPPolicyGradient(est, baseline=base, discount=g, reuse=reuse)
-        K = np.array([[-0.2, -0.2]])
-        curve = [task.expected_return(K, horizon=horizon, action_std=std)]
-        for it in range(n_iter):
-            S, A, R, _ = task.rollouts(
-                K,
-                n_episodes=episodes,
-                horizon=horizon,
-                action_std=std,
-                random_state=10_000 * seed + it,
-            )
-            grad = estimator.gradient(LinearGaussianPolicy(K, std), S, A, R, horizon)
-            step = 0.3 / np.sqrt(1 + it)
-            K = K + step * grad / (np.linalg.norm(grad) + 1e-12)
-            curve.append(task.expected_return(K, horizon=horizon, action_std=std))
-        curves[name].append(curve)
-    fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    steps = np.arange(m["n_iter"] + 1) * m["steps_per_iter"]
     rows = []
-    for name, cs in curves.items():
-        c = np.array(cs)
-        ax.plot(c.mean(0), label=name)
-        rows.append(
-            [
-                name,
-                float(c[:, 0].mean()),
-                float(c[:, -1].mean()),
-                float((c[:, -1].mean() - c[:, 0].mean()) / (J_opt - c[:, 0].mean())),
-            ]
+    J0 = None
+    for name, c in m["curves"].items():
+        c = np.asarray(c, float)
+        med = np.nanmedian(c, 0)
+        lo, hi = np.nanpercentile(c, 25, 0), np.nanpercentile(c, 75, 0)
+        ax.plot(steps, med, label=name)
+        ax.fill_between(steps, lo, hi, alpha=0.15)
+        J0 = float(np.nanmedian(c[:, 0]))
+        gap = (np.nanmedian(c[:, -1]) - J0) / (m["J_opt"] - J0)
+        rows.append([name, J0, float(np.nanmedian(c[:, -1])), float(gap)])
+    ax.axhline(m["J_opt"], color="k", ls="--", lw=1, label="optimal linear policy")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("exact expected return (median, quartiles)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"Linear-quadratic task, {m['n_seeds']} seeds")
+    gap = {r[0]: r[3] for r in rows}
+    mc = gap["Monte-Carlo (eq. 3)"]
+    gp = gap["GP action values (eq. 4)"]
+    base = gap["cross-fitted GP baseline"]
+    var = gap["GP-variance exploration (eq. 1), GP baseline"]
+    gib = gap["Gibbs exploration (eq. 2), all-action gradient"]
+    comps = [
+        Comparison.judged(
+            "GP-based gradients learn faster than Monte-Carlo ones",
+            "§2.2: lower-variance GP gradients (no learning curve given)",
+            f"share of the gap to the optimum closed: MC {100 * mc:.0f}%, eq. (4) "
+            f"{100 * gp:.0f}%, GP baseline {100 * base:.0f}%",
+            max(gp, base) > mc,
+            if_agrees="A GP-based estimate closes more of the gap than Monte-Carlo returns.",
+            if_differs="Monte-Carlo returns learn as fast as the GP-based estimates here.",
+        ),
+        Comparison.judged(
+            "exploring where the GP is uncertain (eq. 1) helps",
+            "§2.2.1: the GP variance sets the exploration radius",
+            f"gap closed: GP-variance {100 * var:.0f}%, fixed exploration {100 * base:.0f}% "
+            "(same estimator)",
+            var > base,
+            if_agrees="Exploration scaled by the GP's variance learns faster than fixed "
+            "exploration with the same estimator.",
+            if_differs="Not faster than fixed exploration with the same estimator here.",
+        ),
+        Comparison.judged(
+            "Gibbs exploration (eq. 2) inside the loop",
+            "§2.2.1: the GP mean steers size and direction of exploration",
+            f"gap closed: Gibbs {100 * gib:.0f}%, Monte-Carlo {100 * mc:.0f}%",
+            gib > mc,
+            if_agrees="Learning with Gibbs exploration (and the all-action gradient it "
+            "needs) beats Monte-Carlo policy gradients.",
+            if_differs="Learning with Gibbs exploration does not beat Monte-Carlo here.",
+        ),
+    ]
+    reuse_key = "GP action values, GP re-used (§2.1)"
+    if reuse_key in gap:
+        comps.append(
+            Comparison.judged(
+                "re-using the GP model across policy updates",
+                "§2.1: re-use of the training data and of the model (no number given)",
+                f"gap closed: re-used {100 * gap[reuse_key]:.0f}%, refitted {100 * gp:.0f}%",
+                gap[reuse_key] >= gp,
+                if_agrees="Streaming each batch into one GP learns at least as fast as "
+                "refitting, at a lower cost.",
+                if_differs="The returns change with the policy, so the streamed GP mixes old and "
+                "new targets; refitting learns faster, re-use is cheaper.",
+            )
         )
-    ax.axhline(J_opt, color="k", ls="--", lw=1, label="optimal linear policy")
-    ax.set_xlabel("iteration (10 episodes each)")
-    ax.set_ylabel("exact expected return")
-    ax.legend(fontsize=8)
-    ax.set_title("Normalised gradient ascent on the linear-quadratic task")
-    gain = {r[0]: r[3] for r in rows}
-    mc, gp, base = (
-        gain["Monte-Carlo returns (eq. 3)"],
-        gain["GP action values (eq. 4)"],
-        gain["Monte-Carlo, GP state baseline (npml)"],
-    )
-    reused = gain["GP state baseline, GP re-used across iterations (§2.1)"]
     return Result(
         summary=(
-            f"After {n_iter} iterations of 10 episodes, gradient ascent closes {100 * mc:.0f}% "
-            f"of the gap to the optimal return with Monte-Carlo gradients, {100 * gp:.0f}% with "
-            f"the GP action values of eq. (4), {100 * base:.0f}% with the GP state "
-            f"baseline refitted per batch and {100 * reused:.0f}% with the same baseline GP "
-            f"re-used (streamed) across iterations (mean of {len(seeds)} seed(s))."
+            f"After {m['n_iter']} iterations of 10 episodes (median of {m['n_seeds']} seeds), "
+            + ", ".join(f"{r[0]} closes {100 * r[3]:.0f}%" for r in rows)
+            + " of the gap to the optimal linear policy's return."
         ),
         figures={"pg_learning": fig},
         tables=[
             Table(
-                "Exact expected return before and after learning",
-                ["gradient estimate", "start", "end", "share of the gap closed"],
+                "Exact expected return before and after learning (medians over seeds)",
+                ["method", "start", "end", "share of the gap closed"],
                 rows,
-                note=f"Optimal linear policy: K = {np.round(K_opt, 3).tolist()}, "
-                f"return {J_opt:.3f}; steps of length 0.3/sqrt(1 + iteration) along "
-                "the estimated gradient.",
+                note=f"Optimal linear policy return {m['J_opt']:.3f}; Adam steps of "
+                "0.05 on K; the GP methods use a sparse on-line GP of 60 basis "
+                "vectors with hyperparameters learned on the first batch.",
             )
         ],
-        comparisons=[
-            Comparison(
-                "GP-based gradients learn faster than Monte-Carlo ones",
-                "§2.2: lower-variance GP gradients (no learning curve given)",
-                f"gap closed: MC {100 * mc:.0f}%, GP (eq. 4) {100 * gp:.0f}%, GP baseline "
-                f"{100 * base:.0f}%",
-                bool(gp > mc),
-                "Eq. (4) as stated behaves like Monte-Carlo here: with 10 episodes per estimate "
-                "both directions are dominated by noise, and the normalised steps drift away from "
-                "the optimum (E[g/|g|] need not point along E[g]); the GP helps as a baseline.",
-            ),
-            Comparison(
-                "re-using the GP model across policy updates",
-                "§2.1: re-use of the training data and of the model for efficient on-line "
-                "inference (no number given)",
-                f"gap closed: re-used {100 * reused:.0f}%, refitted per batch {100 * base:.0f}%",
-                bool(reused >= base),
-                "The returns change with the policy, so the streamed GP mixes old and new "
-                "targets; here refitting on each batch learns faster, re-use is cheaper "
-                "(one pass over each batch, no hyperparameter search after the first).",
-            ),
-        ],
-        metrics={"rows": rows, "J_opt": J_opt, "K_opt": K_opt.tolist()},
+        comparisons=comps,
     )
 
 
+# ============================================================================ §2.2.1
 @experiment(
     "rl",
     "gibbs-exploration",
@@ -569,19 +1057,21 @@ def pg_learning(ctx: Context) -> Result:
     "pi(a|s) ∝ exp(beta Q_GP(s, a) exp(-|a - c(s)|^2 / 2 sigma_e^2)) against Gaussian "
     "exploration of the same width; the exact action value of each explored action (LQR).",
 )
-def gibbs_exploration(ctx: Context) -> Result:
-    import matplotlib.pyplot as plt
-
-    from ..rl import GibbsExplorationPolicy, GPPolicyGradient, LinearGaussianPolicy
+def gibbs_exploration(ctx: Context) -> dict:
+    from ..rl import GibbsExplorationPolicy
 
     task = LinearQuadraticTask()
     gain, std, horizon = np.array([[-0.5, -0.5]]), 0.3, 30
-    rng = ctx.rng(70)
+    policy = LinearGaussianPolicy(gain, std)
+    rng = ctx.rng("data")
     S, A, R, _ = task.rollouts(
         gain, n_episodes=20 if ctx.quick else 40, horizon=horizon, action_std=std, random_state=rng
     )
-    est = GPPolicyGradient("gp", discount=task.discount)
-    est.gradient(LinearGaussianPolicy(gain, std), S, A, R, horizon)  # fits the GP of Q
+    est = GPPolicyGradient(
+        "gp", discount=task.discount, capacity=100, random_state=ctx.seed_for("gp")
+    )
+    est.gradient(policy, S, A, R, horizon)  # fits the GP of Q
+    q_gp = est.q_function_(policy)
     P, c = task.value_matrix(gain, std)
 
     def q_exact(Sx, Ax):  # r(s, a) + gamma E[V(s')] under the same policy afterwards
@@ -601,7 +1091,7 @@ def gibbs_exploration(ctx: Context) -> Result:
         ]
     ]
     for beta in ctx.progress([0.3, 1.0, 3.0, 10.0], "inverse temperatures"):
-        pol = GibbsExplorationPolicy(est._q, gain, beta=beta, sigma_e=std)
+        pol = GibbsExplorationPolicy(q_gp, gain, beta=beta, sigma_e=std)
         a = pol.sample(states, random_state=rng)
         rows.append(
             [
@@ -610,8 +1100,16 @@ def gibbs_exploration(ctx: Context) -> Result:
                 float(np.mean(np.abs(a - states @ gain.T))),
             ]
         )
+    return {"rows": rows}
+
+
+@gibbs_exploration.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    rows = m["rows"]
     fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
-    ax.bar(range(len(rows)), [r[1] for r in rows], color=["0.6"] + ["tab:blue"] * 4)
+    ax.bar(range(len(rows)), [r[1] for r in rows], color=["0.6"] + ["tab:blue"] * (len(rows) - 1))
     ax.set_xticks(range(len(rows)), [r[0] for r in rows], fontsize=8)
     ax.axhline(0, color="k", lw=0.8)
     ax.set_ylabel("mean exact Q(s, a) - Q(s, c(s))")
@@ -619,11 +1117,10 @@ def gibbs_exploration(ctx: Context) -> Result:
     best = max(rows[1:], key=lambda r: r[1])
     return Result(
         summary=(
-            f"Exploring with Gaussian noise changes the exact action value by "
-            f"{rows[0][1]:+.3f} per step on average (relative to the controller's action); "
-            f"Gibbs exploration guided "
-            f"by the GP of Q gives {best[1]:+.3f} at its best ({best[0]}), at a mean distance "
-            f"of {best[2]:.2f} from the controller's action against {rows[0][2]:.2f}."
+            f"Exploring with Gaussian noise changes the exact action value by {rows[0][1]:+.3f} "
+            f"per step on average (relative to the controller's action); Gibbs exploration "
+            f"guided by the GP of Q gives {best[1]:+.3f} at its best ({best[0]}), at a mean "
+            f"distance of {best[2]:.2f} from the controller's action against {rows[0][2]:.2f}."
         ),
         figures={"gibbs": fig},
         tables=[
@@ -637,102 +1134,552 @@ def gibbs_exploration(ctx: Context) -> Result:
             )
         ],
         comparisons=[
-            Comparison(
+            Comparison.judged(
                 "Gibbs exploration steers exploration towards better actions",
                 "§2.2.1: the GP mean influences 'both the size and the direction of the "
                 "exploration step' (no number given)",
                 f"best Gibbs {best[1]:+.3f} vs Gaussian {rows[0][1]:+.3f}",
-                bool(best[1] > rows[0][1]),
+                best[1] > rows[0][1],
+                if_agrees="The explored actions are better than Gaussian exploration's.",
+                if_differs="The explored actions are not better than Gaussian exploration's.",
             )
         ],
-        metrics={"rows": rows},
     )
+
+
+# ============================================================================ gym + peers
+def _bench_dir() -> Path:
+    env = os.environ.get("NPML_BENCH_RESULTS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[3] / "bench" / "results"
+
+
+def _load(name: str) -> dict | None:
+    path = _bench_dir() / name
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 @experiment(
     "rl",
-    "laplacian-sparsification",
-    title="Dictionary selection for kernel LSTD: ALD alone against Laplacian replacement",
-    reproduces="Report §2.5.1, eq. (9): once the dictionary is full, novel states replace the "
-    "least important ones by the graph-Laplacian importance sum_j A_ij (f(s_i) - f(s_j))^2, "
-    "against keeping the first ALD-novel states; value error against the exact LQR value.",
+    "pg-gym",
+    title="Learning on gymnasium tasks: npml's GP-based policy gradients beside "
+    "stable-baselines3 PPO and SAC",
+    reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
+    "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
+    "MountainCarContinuous and CartPole, and environment steps to reach -200 / 90 / 475, "
+    "from bench/bench_rl.py and bench/bench_rl_peers.py (too long for the page's budget).",
 )
-def laplacian_sparsification(ctx: Context) -> Result:
-    task = LinearQuadraticTask()
-    rng = ctx.rng(80)
-    S, _, R, S_next = task.rollouts(
-        _GAIN,
-        n_episodes=40 if ctx.quick else 100,
-        horizon=60,
-        action_std=_ACTION_STD,
-        random_state=rng,
+def pg_gym(ctx: Context) -> dict:
+    from ..rl.tasks import TASKS, first_step_reaching
+
+    out: dict = {"sources": {}}
+    curves: dict = {}
+    for label, name, key in (
+        ("npml", "rl_learning.json", "mean_return"),
+        ("stable-baselines3", "rl_peers.json", "episode_return"),
+    ):
+        rec = _load(name)
+        if rec is None:
+            out["sources"][label] = None
+            continue
+        out["sources"][label] = {
+            "date": rec.get("date"),
+            "command": rec.get("command"),
+            "machine": rec.get("machine"),
+            "versions": rec.get("versions", {}),
+        }
+        for run in rec["runs"].values():
+            window = 10 if key == "episode_return" else 1
+            hit = first_step_reaching(run["steps"], run[key], TASKS[run["task"]].solved_at, window)
+            curves.setdefault((run["task"], run["method"]), []).append(
+                {
+                    "steps": run["steps"],
+                    "ret": run[key],
+                    "hit": hit,
+                    "budget": run["budget"],
+                    "source": label,
+                }
+            )
+    out["runs"] = [{"task": t, "method": mth, "runs": v} for (t, mth), v in curves.items()]
+    return out
+
+
+_REFERENCE = {
+    "pendulum-swingup": "rl-baselines3-zoo, Pendulum-v1 (random starts): SAC −157 after "
+    "20k steps, PPO −172 after 100k",
+    "mountaincar": "rl-baselines3-zoo: SAC 94.7 after 50k steps, PPO 88.3 after 20k",
+    "cartpole": "rl-baselines3-zoo: PPO 500 after 100k steps, DQN 500 after 50k",
+}
+
+
+@pg_gym.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    from ..rl.tasks import TASKS
+
+    src = m["sources"]
+    if not m.get("runs"):
+        return Result(
+            summary="No benchmark results found: run python bench/bench_rl.py and "
+            "python bench/bench_rl_peers.py (the page reads bench/results/rl_learning.json "
+            "and rl_peers.json); the curves are absent from this page.",
+            comparisons=[
+                Comparison(
+                    "learning on gymnasium tasks",
+                    "§2, §7",
+                    "absent",
+                    None,
+                    "Benchmark results files missing.",
+                )
+            ],
+        )
+    tasks = [t for t in TASKS if any(r["task"] == t for r in m["runs"])]
+    fig, axes = plt.subplots(
+        1, len(tasks), figsize=(5 * len(tasks), 4.2), layout="constrained", squeeze=False
     )
-    grid = rng.normal(scale=0.7, size=(500, 2))
-    exact = task.value(grid, _GAIN, _ACTION_STD)
-    scale = float(np.std(exact))
     rows = []
-    for cap in ctx.progress([10, 20, 40], "dictionary sizes"):
-        for rule in (None, "laplacian"):
-            t0 = time.perf_counter()
-            one = KernelLSTD(
-                RBF(1.0),
-                discount=task.discount,
-                ald_threshold=1e-3,
-                max_basis=cap,
-                replacement=rule,
-            ).fit(S, R, S_next)
-            seconds = time.perf_counter() - t0
-            two = KernelLSTD(RBF(1.0), discount=task.discount, basis=one.basis_).fit(S, R, S_next)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for entry in m["runs"]:
+            if entry["task"] != task:
+                continue
+            runs = entry["runs"]
+            budget = runs[0]["budget"]
+            grid = np.linspace(0, budget, 41)[1:]
+            # each run's curve on a common step grid (last value so far)
+            Y = []
+            for r in runs:
+                st, y = np.asarray(r["steps"], float), np.asarray(r["ret"], float)
+                if runs[0]["source"] != "npml" and len(y) >= 10:
+                    y = np.convolve(y, np.ones(10) / 10, mode="full")[: len(y)]
+                    y[:9] = np.cumsum(np.asarray(r["ret"][:9], float)) / np.arange(1, 10)
+                idx = np.searchsorted(st, grid, side="right") - 1
+                Y.append(np.where(idx >= 0, y[np.maximum(idx, 0)], np.nan))
+            Y = np.array(Y)
+            name = f"{entry['method']} ({runs[0]['source']})"
+            ax.plot(grid, np.nanmedian(Y, 0), label=name)
+            ax.fill_between(
+                grid, np.nanpercentile(Y, 25, 0), np.nanpercentile(Y, 75, 0), alpha=0.12
+            )
+            hits = [r["hit"] for r in runs if r["hit"] is not None]
+            final = [np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs]
             rows.append(
                 [
-                    cap,
-                    "Laplacian replacement" if rule else "ALD only (first novel states)",
-                    float(np.sqrt(np.mean((one.predict(grid) - exact) ** 2)) / scale),
-                    float(np.sqrt(np.mean((two.predict(grid) - exact) ** 2)) / scale),
-                    1e6 * seconds / len(S),
+                    task,
+                    entry["method"],
+                    runs[0]["source"],
+                    len(runs),
+                    budget,
+                    f"{len(hits)}/{len(runs)}",
+                    float(np.median(hits)) if hits else None,
+                    float(np.median(final)),
                 ]
             )
-    wins = sum(rows[i + 1][3] < rows[i][3] for i in range(0, len(rows), 2))
+        ax.axhline(TASKS[task].solved_at, color="k", ls="--", lw=0.8)
+        ax.set_title(task, fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("return (median, quartiles)")
+        ax.legend(fontsize=6, loc="lower right")
+    labels = []
+    for label, s in src.items():
+        if s is None:
+            labels.append(f"{label}: results absent")
+        else:
+            labels.append(f"{label}: measured by `{s['command']}` on {s['date']} ({s['machine']})")
+    comps = []
+    for task in tasks:
+        ours = [r for r in rows if r[0] == task and r[2] == "npml"]
+        peers = [r for r in rows if r[0] == task and r[2] != "npml"]
+        best_ours = max((r[7] for r in ours), default=float("nan"))
+        best_peer = max((r[7] for r in peers), default=float("nan"))
+        comps.append(
+            Comparison(
+                f"{task}: final return, best npml method against best peer",
+                _REFERENCE.get(task, ""),
+                f"npml {best_ours:.1f}; stable-baselines3 {best_peer:.1f} (same budget)",
+                None,
+                "Not like-for-like with the zoo numbers (deterministic evaluation, tuned "
+                "hyperparameters, other budgets); ours are training-episode returns.",
+            )
+        )
+        solved = [r for r in ours if r[6] is not None]
+        comps.append(
+            Comparison.judged(
+                f"{task}: an npml GP-based method reaches the threshold {TASKS[task].solved_at:g}",
+                "§2: GP-based RL for real-life problems (no number given)",
+                ", ".join(f"{r[1]} {r[5]}" for r in ours),
+                bool(solved),
+                if_agrees="At least one npml method reaches the threshold within the budget.",
+                if_differs="No npml method reaches it within the budget (linear-in-RBF policies "
+                "with likelihood-ratio gradients); the peers' rows show what the budget allows.",
+            )
+        )
     return Result(
-        summary=(
-            f"With dictionaries of 10, 20 and 40 states, Laplacian replacement gives a more "
-            f"accurate value function (LSTD on the chosen dictionary) than keeping the first "
-            f"ALD-novel states in {wins} of 3 sizes; relative RMSE "
-            + ", ".join(f"{r[0]}: {r[3]:.3f}" for r in rows[1::2])
-            + " against "
-            + ", ".join(f"{r[0]}: {r[3]:.3f}" for r in rows[0::2])
-            + "."
-        ),
+        summary=("Learning curves from the benchmark scripts. " + "; ".join(labels) + "."),
+        figures={"pg_gym": fig},
         tables=[
             Table(
-                "Value RMSE relative to the std of the true value, by dictionary size",
+                "Environment steps to reach the threshold and final return",
                 [
-                    "dictionary size",
-                    "selection",
-                    "one pass (eqs. 10-11)",
-                    "LSTD on the chosen dictionary",
-                    "µs per transition",
+                    "task",
+                    "method",
+                    "source",
+                    "seeds",
+                    "step budget",
+                    "seeds reaching",
+                    "median steps to reach",
+                    "median final return",
                 ],
                 rows,
-                note="Importance graph: 5 nearest dictionary states, kernel weights; "
-                "removal deletes the state's row and column of A exactly.",
+                note="npml: mean return of each iteration's training episodes; "
+                "stable-baselines3: running mean of 10 training episodes. " + " ".join(labels),
+            )
+        ],
+        comparisons=comps,
+    )
+
+
+# ============================================================================ §2.3
+def _maze():
+    from ..envs import MazeEnv
+
+    return MazeEnv()
+
+
+@experiment(
+    "rl",
+    "manifold-maze",
+    title="Shortest-path kernel GP against the Euclidean GP on a value function with a wall",
+    reproduces="Report §2.3, eqs. (5)-(6): the value function -(path length to the goal) of "
+    "npml/Maze-v0 is discontinuous across the wall; a GP with the Gaussian kernel of "
+    "shortest paths along the epsilon-graph of the visited states, against a GP with the "
+    "Euclidean RBF kernel (hyperparameters by marginal likelihood).",
+)
+def manifold_maze(ctx: Context) -> dict:
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, WhiteKernel
+
+    from ..rl import ShortestPathGPRegressor
+
+    maze = _maze()
+    rng = ctx.rng("data")
+
+    def value(P):
+        return -maze.geodesic_distance(P)
+
+    n = 300 if ctx.quick else 600
+    X, Xval, Xte = maze.sample_free(n, rng), maze.sample_free(300, rng), maze.sample_free(2000, rng)
+    y = value(X) + 0.01 * rng.standard_normal(len(X))
+    yte = value(Xte)
+    band = (np.abs(Xte[:, 0] - 0.5) < 0.15) & (Xte[:, 1] < 0.75)
+    rbf = GaussianProcessRegressor(
+        ConstantKernel(1.0) * RBF(0.2) + WhiteKernel(1e-3), normalize_y=True
+    ).fit(X, y)
+    best, grid_rows = None, []
+    for eps in ctx.progress([0.08] if ctx.quick else [0.06, 0.08, 0.1], "shortest-path GP grid"):
+        for ls in (0.2, 0.4):
+            for amp in (0.1,) if ctx.quick else (0.1, 1.0):
+                mdl = ShortestPathGPRegressor(epsilon=eps, length_scale=ls, amplitude=amp)
+                mdl.fit(X, y)
+                err = float(np.sqrt(np.mean((mdl.predict(Xval) - value(Xval)) ** 2)))
+                grid_rows.append([eps, ls, amp, mdl.n_components_, mdl.psd_correction_, err])
+                if best is None or err < best[0]:
+                    best = (err, mdl)
+    sp_gp = best[1]
+    rows = []
+    g = np.linspace(0, 1, 80)
+    P = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    panels = {"true value": value(P)}
+    for name, model in [
+        ("Euclidean RBF GP (scikit-learn)", rbf),
+        ("shortest-path kernel GP (eq. 5)", sp_gp),
+    ]:
+        e = model.predict(Xte) - yte
+        rows.append([name, float(np.sqrt(np.mean(e**2))), float(np.sqrt(np.mean(e[band] ** 2)))])
+        panels[name] = model.predict(P)
+    return {
+        "rows": rows,
+        "grid_rows": grid_rows,
+        "n": len(X),
+        "psd": float(sp_gp.psd_correction_),
+        "amplitude": float(sp_gp.amplitude),
+        "panels": panels,
+        "wall": maze.in_wall(P),
+    }
+
+
+@manifold_maze.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), layout="constrained")
+    wall = np.asarray(m["wall"], bool)
+    im = None
+    for ax, (title, Z) in zip(axes, m["panels"].items(), strict=True):
+        Z = np.where(wall, np.nan, np.asarray(Z, float)).reshape(80, 80)
+        im = ax.imshow(Z.T, origin="lower", extent=(0, 1, 0, 1), vmin=-1.3, vmax=0, cmap="viridis")
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="value (−path length)")
+    rows = m["rows"]
+    rbf_band, sp_band = rows[0][2], rows[1][2]
+    return Result(
+        summary=(
+            f"On {m['n']} noisy samples of a value function with a wall, the shortest-path "
+            f"kernel GP reaches a test RMSE of {rows[1][1]:.3f} ({sp_band:.3f} within 0.15 of "
+            f"the wall) against {rows[0][1]:.3f} ({rbf_band:.3f}) for the Euclidean RBF GP. "
+            f"The graph kernel is not positive semi-definite: its kernel matrix needed a "
+            f"diagonal shift of {m['psd']:.3f} (amplitude {m['amplitude']:g})."
+        ),
+        figures={"maze": fig},
+        tables=[
+            Table(
+                "Test RMSE of the value function (2000 states; band: |x - 0.5| < 0.15, "
+                "below the wall's end)",
+                ["model", "RMSE", "RMSE near the wall"],
+                rows,
+            ),
+            Table(
+                "Shortest-path GP validation grid",
+                [
+                    "epsilon",
+                    "length scale",
+                    "amplitude",
+                    "graph components",
+                    "PSD shift",
+                    "validation RMSE",
+                ],
+                m["grid_rows"],
+            ),
+        ],
+        comparisons=[
+            Comparison.judged(
+                "a manifold kernel represents value functions with discontinuities better",
+                "§2.3 (no number given)",
+                f"near the wall: shortest-path GP {sp_band:.3f}, Euclidean GP {rbf_band:.3f}",
+                sp_band < rbf_band,
+                if_agrees="Near the wall the graph GP is more accurate: paths do not cross it.",
+                if_differs="Near the wall the graph GP is not more accurate here: the diagonal "
+                "shift that makes the non-PSD graph kernel usable acts as extra noise everywhere, "
+                "while the Euclidean GP adapts its length scale to the jump.",
+                note=f"Over the whole square: shortest-path GP {rows[1][1]:.3f}, Euclidean "
+                f"{rows[0][1]:.3f}.",
+            )
+        ],
+    )
+
+
+_MAZE_ACTIONS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+def _lookahead_success(maze, V, starts, max_steps=150) -> tuple[float, float]:
+    """Greedy one-step look-ahead on V through the maze's dynamics, from each start."""
+    ok, steps = [], []
+    k = len(_MAZE_ACTIONS)
+    for p0 in starts:
+        s = p0.copy()
+        taken = 0
+        while taken < max_steps and not maze.at_goal(s[None])[0]:
+            nxt = maze.next_positions(np.repeat(s[None], k, 0), _MAZE_ACTIONS)
+            val = np.where(maze.at_goal(nxt), np.inf, V(nxt))
+            s = nxt[int(np.argmax(val))]
+            taken += 1
+        ok.append(bool(maze.at_goal(s[None])[0]))
+        steps.append(taken)
+    return float(np.mean(ok)), float(np.mean(steps))
+
+
+@experiment(
+    "rl",
+    "maze-online",
+    title="§2.3 on line: the shortest-path graph grown from exploration, inside least-squares "
+    "policy iteration on npml/Maze-v0",
+    reproduces="Report §2.3, eqs. (5)-(6) and new-point rules (1)-(2): the epsilon-graph grows "
+    "with each batch of exploration, with temporal edges between consecutive states; its "
+    "shortest-path Gaussian features represent Q for least-squares policy iteration, against "
+    "Euclidean Gaussian features on the same nodes; value accuracy against the maze's exact "
+    "optimal value and greedy success from starts behind the wall.",
+)
+def maze_online(ctx: Context) -> dict:
+    import gymnasium as gym
+
+    from ..envs import MazeEnv
+    from ..rl import (
+        LeastSquaresPolicyIteration,
+        OnlineShortestPathGraph,
+        RBFFeatures,
+        collect_rollouts,
+    )
+
+    seeds = range(1 if ctx.quick else 2)
+    rounds = 2 if ctx.quick else 3
+    per_round = 1500 if ctx.quick else 4000
+    gamma = 0.95
+    maze = MazeEnv()
+    test = maze.sample_free(300, ctx.rng("test"))
+    exact = maze.optimal_value(test, gamma)
+    band = (np.abs(test[:, 0] - 0.5) < 0.15) & (test[:, 1] < 0.8)
+    starts = maze.sample_free(200, ctx.rng("starts"))
+    starts = starts[starts[:, 0] < 0.4][: 5 if ctx.quick else 10]
+    variants = {
+        "graph, rule (1), temporal edges": {"rule": "nearest", "temporal_edges": True},
+        "graph, rule (2), temporal edges": {"rule": "kernel", "temporal_edges": True},
+        "graph, rule (1), no temporal edges": {"rule": "nearest", "temporal_edges": False},
+        "Euclidean Gaussian, same nodes": None,
+    }
+    results = {v: [] for v in variants}
+
+    def explore(S, rng):
+        return _MAZE_ACTIONS[rng.integers(len(_MAZE_ACTIONS), size=len(S))]
+
+    for seed in ctx.progress(seeds, "seeds"):
+        rng = ctx.rng(f"explore{seed}")
+        env = gym.wrappers.TimeLimit(MazeEnv(start="uniform"), 100)
+        graphs = {
+            v: OnlineShortestPathGraph(0.09, node_spacing=0.07, length_scale=0.2, **kw)
+            for v, kw in variants.items()
+            if kw is not None
+        }
+        parts = []
+        for r in range(rounds):
+            batch = collect_rollouts(env, explore, n_steps=per_round, random_state=rng)
+            parts.append(batch)
+            data = Transitions.concatenate(parts)
+            for v in variants:
+                if variants[v] is None:
+                    feats = RBFFeatures(
+                        graphs["graph, rule (1), temporal edges"].nodes_, 0.2, bias=False
+                    )
+                else:
+                    graphs[v].partial_fit(batch)  # the graph grows with the new batch only
+                    feats = graphs[v]
+                lspi = LeastSquaresPolicyIteration(
+                    feats,
+                    _MAZE_ACTIONS,
+                    discount=gamma,
+                    n_iter=5 if ctx.quick else 8,
+                    regularization=1e-2,
+                ).fit(data)
+
+                def V(X, lspi=lspi):
+                    return lspi.q_values(X).max(1)
+
+                pred = V(test)
+                succ, steps = _lookahead_success(maze, V, starts)
+                n_nodes = (
+                    graphs["graph, rule (1), temporal edges"].n_nodes_
+                    if variants[v] is None
+                    else graphs[v].n_nodes_
+                )
+                results[v].append(
+                    [
+                        seed,
+                        r,
+                        len(data),
+                        n_nodes,
+                        float(np.corrcoef(pred, exact)[0, 1]),
+                        float(np.sqrt(np.mean((pred - exact)[band] ** 2))),
+                        succ,
+                        steps,
+                    ]
+                )
+    return {"results": results, "rounds": rounds, "n_seeds": len(seeds)}
+
+
+@maze_online.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    res = {k: np.asarray(v, float) for k, v in m["results"].items()}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+    rows = []
+    for name, a in res.items():
+        steps = sorted(set(a[:, 2]))
+        corr = [np.median(a[a[:, 2] == s, 4]) for s in steps]
+        band = [np.median(a[a[:, 2] == s, 5]) for s in steps]
+        axes[0].plot(steps, corr, "o-", label=name)
+        axes[1].plot(steps, band, "o-", label=name)
+        last = a[a[:, 1] == a[:, 1].max()]
+        rows.append(
+            [
+                name,
+                int(np.median(last[:, 3])),
+                float(np.median(last[:, 4])),
+                float(np.median(last[:, 5])),
+                float(np.mean(last[:, 6])),
+                float(np.median(last[:, 7])),
+            ]
+        )
+    axes[0].set_xlabel("exploration steps so far")
+    axes[0].set_ylabel("correlation of max_a Q with the optimal V")
+    axes[1].set_xlabel("exploration steps so far")
+    axes[1].set_ylabel("RMSE near the wall")
+    axes[0].legend(fontsize=7)
+    for ax in axes:
+        ax.set_title("LSPI on npml/Maze-v0 (median over seeds)", fontsize=9)
+    tab = {r[0]: r for r in rows}
+    g1 = tab["graph, rule (1), temporal edges"]
+    eu = tab["Euclidean Gaussian, same nodes"]
+    return Result(
+        summary=(
+            "With the graph grown on line from random exploration, "
+            + "; ".join(
+                f"{r[0]}: value correlation {r[2]:.2f}, near-wall RMSE {r[3]:.2f}, "
+                f"greedy success {100 * r[4]:.0f}%"
+                for r in rows
+            )
+            + "."
+        ),
+        figures={"maze_online": fig},
+        tables=[
+            Table(
+                "After the last round (medians over seeds)",
+                [
+                    "features",
+                    "nodes",
+                    "corr(max_a Q, V*)",
+                    "RMSE near the wall",
+                    "greedy success from behind the wall",
+                    "steps",
+                ],
+                rows,
+                note="Random exploration (4 moves) from uniform starts, 100-step "
+                "episodes; graph: epsilon 0.09 (below the wall's 0.1 thickness), nodes "
+                "0.07 apart, path-length scale 0.2; LSPI (5 sweeps quick, 8 full), "
+                "ridge 0.01, discount 0.95; greedy one-step look-ahead on max_a Q "
+                "through the maze's dynamics from starts left of the wall (150 steps). "
+                "Rule (2) as npml reads it: the kernel-weighted mean of path lengths over "
+                "nearby nodes.",
             )
         ],
         comparisons=[
-            Comparison(
-                "Laplacian sparsification gives more precise value functions",
-                "§2.5.1: 'more stable and more precise when compared to the classical methods' "
-                "(no number given)",
-                f"better in {wins} of 3 dictionary sizes",
-                wins >= 2,
-                (
-                    "Consistent on this task."
-                    if wins == 3
-                    else "Mixed on this smooth quadratic value: the criterion favours states "
-                    "where V is steep, which is not where the error is largest for every "
-                    "dictionary size."
-                ),
-            )
+            Comparison.judged(
+                "shortest-path features represent the value across the wall better",
+                "§2.3: manifold kernels for discontinuous value functions (no number)",
+                f"near-wall RMSE: graph {g1[3]:.2f}, Euclidean {eu[3]:.2f}; correlation "
+                f"{g1[2]:.2f} vs {eu[2]:.2f}",
+                g1[3] < eu[3],
+                if_agrees="Inside policy iteration the graph features keep the wall: the "
+                "value on either side is learned separately.",
+                if_differs="Not here: inside policy iteration the Euclidean features are as "
+                "accurate near the wall.",
+            ),
+            Comparison.judged(
+                "the learned Q drives the agent around the wall",
+                "§2.3 (learning, not only representing; no number)",
+                f"greedy success: graph {100 * g1[4]:.0f}%, Euclidean {100 * eu[4]:.0f}%",
+                g1[4] > eu[4],
+                if_agrees="Greedy control on the graph-based Q reaches the goal more often.",
+                if_differs="Greedy control does not reach the goal more often with the graph "
+                "features: value errors of a few steps leave local maxima that one-step "
+                "look-ahead cannot escape.",
+            ),
         ],
-        metrics={"rows": rows},
     )

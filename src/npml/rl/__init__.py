@@ -31,9 +31,9 @@ from ._learner import PolicyGradientLearner
 from ._lqr import LinearQuadraticTask
 from ._lspi import LeastSquaresPolicyIteration
 from ._manifold import OnlineShortestPathGraph, ShortestPathGPRegressor
-from ._proximity import proximity_graph
 from ._policies import LinearGaussianPolicy, RBFFeatures, RBFNetworkPolicy, SoftmaxPolicy
 from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient
+from ._proximity import proximity_graph
 
 __all__ = [
     "GPPolicyGradient",

@@ -126,8 +126,7 @@ class _SparseTD(ParamsMixin):
         "admission_quantile": [Interval(Real, 0, 1, closed="both")],
     }
 
-    _fitted = ("basis_", "weights_", "C_", "n_basis_", "n_transitions_", "n_features_in_",
-               "_state")
+    _fitted = ("basis_", "weights_", "C_", "n_basis_", "n_transitions_", "n_features_in_", "_state")
 
     # ------------------------------------------------------------------ inputs
     def _transitions(self, S, R, S_next, terminal):
@@ -234,16 +233,25 @@ class _SparseTD(ParamsMixin):
             m = D.shape[0]
             kern = self._kernel
             return {
-                "D": D.copy(), "m": m, "fixed": True, "n": 0,
-                "C": np.eye(m) / self.regularization, "w": np.zeros(m),
+                "D": D.copy(),
+                "m": m,
+                "fixed": True,
+                "n": 0,
+                "C": np.eye(m) / self.regularization,
+                "w": np.zeros(m),
                 "Kinv": np.linalg.pinv(kern(D)) if isinstance(self, KernelRLSTD) else None,
                 "b": np.zeros(m),
             }
         size = min(int(self.max_basis), _INITIAL_BUFFER)
         return {
-            "D": np.zeros((size, d)), "m": 0, "fixed": False, "n": 0,
-            "C": np.zeros((size, size)), "w": np.zeros(size),
-            "Kinv": np.zeros((size, size)), "b": np.zeros(size),
+            "D": np.zeros((size, d)),
+            "m": 0,
+            "fixed": False,
+            "n": 0,
+            "C": np.zeros((size, size)),
+            "w": np.zeros(size),
+            "Kinv": np.zeros((size, size)),
+            "b": np.zeros(size),
         }
 
     @staticmethod
@@ -584,7 +592,7 @@ class KernelRLSTD(_SparseTD):
         m = st["m"]
         return st["Kinv"][:m, :m] @ st["w"][:m]
 
-    def partial_fit(self, S, R=None, S_next=None, terminal=None):  # noqa: D102 (as the base)
+    def partial_fit(self, S, R=None, S_next=None, terminal=None):
         super().partial_fit(S, R, S_next, terminal)
         self.theta_ = self._state["w"][: self.n_basis_].copy()
         return self

@@ -211,7 +211,10 @@ class PolicyGradientLearner(ParamsMixin):
             return pol.mean(S) if deterministic else pol.sample(S, rng)
 
         data: Transitions = collect_rollouts(
-            self.env, act, n_episodes=n_episodes, random_state=random_state,
+            self.env,
+            act,
+            n_episodes=n_episodes,
+            random_state=random_state,
             on_reset=self.reset_hook,
         )
         return float(data.episode_returns(1.0).mean())

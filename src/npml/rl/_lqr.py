@@ -41,13 +41,18 @@ class LinearQuadraticTask:
     """
 
     def __init__(
-        self, A=None, B=None, Q=None, R=None, *, noise_std=0.01, discount=0.95,
+        self,
+        A=None,
+        B=None,
+        Q=None,
+        R=None,
+        *,
+        noise_std=0.01,
+        discount=0.95,
         reward_noise_std=0.0,
     ):
         dt = 0.1
-        self.B = (
-            np.array([[0.0], [dt]]) if B is None else check_array_arg(B, "B", ndim=2)
-        )
+        self.B = np.array([[0.0], [dt]]) if B is None else check_array_arg(B, "B", ndim=2)
         d, p = self.B.shape
         self.A = (
             np.array([[1.0, dt], [0.0, 0.95]])
@@ -126,9 +131,7 @@ class LinearQuadraticTask:
             c[t] = np.trace(self.R @ Sa) + self.discount * (np.trace(P[t + 1] @ Sn) + c[t + 1])
         return P, c
 
-    def action_value(
-        self, S, A, steps, K, *, horizon: int, action_std: float = 0.0
-    ) -> np.ndarray:
+    def action_value(self, S, A, steps, K, *, horizon: int, action_std: float = 0.0) -> np.ndarray:
         """Exact finite-horizon ``Q_t(s, a)``: reward now, then the policy until the horizon.
 
         ``Q_t(s, a) = r(s, a) + gamma E[V_{t+1}(A s + B a + w)]``.
@@ -157,9 +160,11 @@ class LinearQuadraticTask:
         r = -(np.einsum("ni,ij,nj->n", S, self.Q, S) + np.einsum("ni,ij,nj->n", A, self.R, A))
         m = S @ self.A.T + A @ self.B.T
         Pn = P[steps + 1]
-        ev = -np.einsum("ni,nij,nj->n", m, Pn, m) - self.noise_std**2 * np.einsum(
-            "nii->n", Pn
-        ) - c[steps + 1]
+        ev = (
+            -np.einsum("ni,nij,nj->n", m, Pn, m)
+            - self.noise_std**2 * np.einsum("nii->n", Pn)
+            - c[steps + 1]
+        )
         return r + self.discount * ev
 
     def expected_return(

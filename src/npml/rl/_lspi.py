@@ -96,9 +96,7 @@ class LeastSquaresPolicyIteration(ParamsMixin):
             )
         self._acts = acts
         k = acts.shape[0]
-        a_idx = np.argmin(
-            np.square(data.actions[:, None, :] - acts[None]).sum(-1), axis=1
-        )
+        a_idx = np.argmin(np.square(data.actions[:, None, :] - acts[None]).sum(-1), axis=1)
         Phi = _features(self.features, data.states)
         Phi_n = _features(self.features, data.next_states)
         Phi_n[data.terminated] = 0.0

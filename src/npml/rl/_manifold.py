@@ -242,8 +242,17 @@ class OnlineShortestPathGraph(ParamsMixin):
         "max_nodes": [Interval(Integral, 1, None, closed="left")],
     }
 
-    def __init__(self, epsilon=0.08, *, node_spacing=0.04, length_scale=0.2,
-                 edge_weight="distance", temporal_edges=True, rule="nearest", max_nodes=2000):
+    def __init__(
+        self,
+        epsilon=0.08,
+        *,
+        node_spacing=0.04,
+        length_scale=0.2,
+        edge_weight="distance",
+        temporal_edges=True,
+        rule="nearest",
+        max_nodes=2000,
+    ):
         self.epsilon = epsilon
         self.node_spacing = node_spacing
         self.length_scale = length_scale
@@ -283,7 +292,9 @@ class OnlineShortestPathGraph(ParamsMixin):
             self._edges.add((min(i, j), max(i, j)))
             return
         # every path that can shorten goes through the new edge, in one direction or other
-        via = np.minimum(P[:, i : i + 1] + w + P[j : j + 1, :], P[:, j : j + 1] + w + P[i : i + 1, :])
+        via = np.minimum(
+            P[:, i : i + 1] + w + P[j : j + 1, :], P[:, j : j + 1] + w + P[i : i + 1, :]
+        )
         np.minimum(P, via, out=P)
         self._edges.add((min(i, j), max(i, j)))
 

@@ -73,8 +73,16 @@ class RBFFeatures:
         self.normalize = bool(normalize)
 
     @classmethod
-    def grid(cls, low, high, n_per_dim, *, overlap: float = 1.0, bias: bool = True,
-             normalize: bool = False) -> RBFFeatures:
+    def grid(
+        cls,
+        low,
+        high,
+        n_per_dim,
+        *,
+        overlap: float = 1.0,
+        bias: bool = True,
+        normalize: bool = False,
+    ) -> RBFFeatures:
         """Centres on a regular grid of the box ``[low, high]``, widths = ``overlap`` x spacing.
 
         Parameters
@@ -90,8 +98,10 @@ class RBFFeatures:
         n = np.broadcast_to(np.asarray(n_per_dim), low.shape).astype(int)
         if np.any(n < 1):
             raise ValueError(f"n_per_dim must be >= 1; got {n_per_dim!r}.")
-        axes = [np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
-                for lo, hi, k in zip(low, high, n, strict=True)]
+        axes = [
+            np.linspace(lo, hi, k) if k > 1 else np.array([(lo + hi) / 2])
+            for lo, hi, k in zip(low, high, n, strict=True)
+        ]
         centers = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, low.size)
         spacing = (high - low) / np.maximum(n - 1, 1)
         overlap = check_scalar_arg(overlap, "overlap", low=0.0, include_low=False)
@@ -323,8 +333,17 @@ class RBFNetworkPolicy(_GaussianPolicy):
         ``[w.ravel(), b, c.ravel() (if learned), log sigma (if learned)]``.
     """
 
-    def __init__(self, centers, widths=1.0, *, n_actions=1, weights=None, std=0.1,
-                 learn_centers=True, learn_widths=True):
+    def __init__(
+        self,
+        centers,
+        widths=1.0,
+        *,
+        n_actions=1,
+        weights=None,
+        std=0.1,
+        learn_centers=True,
+        learn_widths=True,
+    ):
         self.centers = check_array_arg(centers, "centers", ndim=2).copy()
         m = self.centers.shape[0]
         w = check_array_arg(np.atleast_1d(widths), "widths", ndim=1)
@@ -425,8 +444,7 @@ class SoftmaxPolicy:
     theta : ndarray of shape (n_actions * n_features,)
     """
 
-    def __init__(self, n_actions, n_features, *, features=None, weights=None,
-                 temperature=1.0):
+    def __init__(self, n_actions, n_features, *, features=None, weights=None, temperature=1.0):
         self.n_actions = check_int_arg(n_actions, "n_actions", low=2)
         n_features = check_int_arg(n_features, "n_features", low=1)
         self.features = features
@@ -435,8 +453,7 @@ class SoftmaxPolicy:
             if weights is None
             else check_array_arg(weights, "weights", shape=(self.n_actions, n_features)).copy()
         )
-        self.temperature = check_scalar_arg(temperature, "temperature", low=0.0,
-                                            include_low=False)
+        self.temperature = check_scalar_arg(temperature, "temperature", low=0.0, include_low=False)
 
     def __repr__(self) -> str:
         return (

@@ -310,8 +310,9 @@ class GPPolicyGradient(ParamsMixin):
         self._validate_params()
         data = self._data(data, A, R, episode_length)
         discrete = not hasattr(policy, "mean_jacobian")
-        if discrete and (self.estimator in ("gp", "all-action") or self.baseline in ("gp",
-                                                                                    "crossfit")):
+        if discrete and (
+            self.estimator in ("gp", "all-action") or self.baseline in ("gp", "crossfit")
+        ):
             raise ValueError(
                 f"estimator={self.estimator!r} / baseline={self.baseline!r} need a Gaussian "
                 "policy (continuous actions); use 'mc' or 'bq' with a SoftmaxPolicy."
@@ -354,7 +355,8 @@ class GPPolicyGradient(ParamsMixin):
             Q = self._q_values(self.q_model_, self._q_scale, self._inputs(policy, S, Aa, std))
         else:
             Q = check_array_arg(
-                np.ravel(self.q_function(S, Aa, data.step)), "q_function(S, A, steps)",
+                np.ravel(self.q_function(S, Aa, data.step)),
+                "q_function(S, A, steps)",
                 shape=(len(data),),
             )
         score = (
@@ -371,8 +373,7 @@ class GPPolicyGradient(ParamsMixin):
         k = int(self.n_folds)
         if data.n_episodes < k:
             raise ValueError(
-                f"baseline='crossfit' needs at least n_folds={k} episodes; got "
-                f"{data.n_episodes}."
+                f"baseline='crossfit' needs at least n_folds={k} episodes; got {data.n_episodes}."
             )
         fold = data.episode_index() % k
         base = np.zeros(len(data))
@@ -399,8 +400,10 @@ class GPPolicyGradient(ParamsMixin):
 
     def _bq(self, policy, data: Transitions, A, std) -> np.ndarray:
         """Bayesian quadrature, Model 1 of Ghavamzadeh & Engel (quadratic Fisher kernel)."""
-        score = policy.log_prob_gradient(data.states, A) if std is None else (
-            policy.log_prob_gradient(data.states, A, std=std)
+        score = (
+            policy.log_prob_gradient(data.states, A)
+            if std is None
+            else (policy.log_prob_gradient(data.states, A, std=std))
         )
         idx = data.episode_index()
         M = data.n_episodes
@@ -483,12 +486,21 @@ class GibbsExplorationPolicy:
         Divide ``Q~`` by its per-state range over the grid.
     """
 
-    def __init__(self, q_model, controller, *, beta=1.0, sigma_e=0.3, n_candidates=41,
-                 width=3.0, normalize=False):
+    def __init__(
+        self,
+        q_model,
+        controller,
+        *,
+        beta=1.0,
+        sigma_e=0.3,
+        n_candidates=41,
+        width=3.0,
+        normalize=False,
+    ):
         if not callable(q_model):
             raise ValueError(f"q_model must be callable(S, A) -> Q; got {q_model!r}.")
         self.q_model = q_model
-        if hasattr(controller, "mean"):
+        if hasattr(controller, "log_prob_gradient"):  # an npml policy (arrays have .mean too)
             if getattr(controller, "n_actions", 1) != 1:
                 raise ValueError("GibbsExplorationPolicy supports one action dimension.")
             self.controller = controller

@@ -63,14 +63,18 @@ def _with_bias(S):
 
 
 TASKS: dict[str, TaskSetup] = {
-    "pendulum-swingup": TaskSetup("npml/PendulumSwingUp-v0", 40_000, -200.0, 10,
-                                  learning_rate=0.02, discount=0.98),
-    "mountaincar": TaskSetup("MountainCarContinuous-v0", 60_000, 90.0, 3,
-                             learning_rate=0.05, discount=0.99),
-    "cartpole": TaskSetup("CartPole-v1", 50_000, 475.0, 10, discrete=True,
-                          learning_rate=0.05, discount=0.99),
-    "lq": TaskSetup("npml/LinearQuadratic-v0", 6_000, float("nan"), 10,
-                    learning_rate=0.05, discount=0.95),
+    "pendulum-swingup": TaskSetup(
+        "npml/PendulumSwingUp-v0", 40_000, -200.0, 10, learning_rate=0.02, discount=0.98
+    ),
+    "mountaincar": TaskSetup(
+        "MountainCarContinuous-v0", 60_000, 90.0, 3, learning_rate=0.05, discount=0.99
+    ),
+    "cartpole": TaskSetup(
+        "CartPole-v1", 50_000, 475.0, 10, discrete=True, learning_rate=0.05, discount=0.99
+    ),
+    "lq": TaskSetup(
+        "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
+    ),
 }
 
 #: method -> (GPPolicyGradient arguments, exploration rule)
@@ -113,8 +117,7 @@ def make_learner(task: str, method: str, seed: int, *, capacity: int = 100):
     if setup.discrete and method in GAUSSIAN_ONLY:
         raise ValueError(f"method {method!r} needs continuous actions; {task} has discrete ones.")
     kwargs, exploration = METHODS[method]
-    est = GPPolicyGradient(discount=setup.discount, capacity=capacity, random_state=seed,
-                           **kwargs)
+    est = GPPolicyGradient(discount=setup.discount, capacity=capacity, random_state=seed, **kwargs)
     return PolicyGradientLearner(
         setup.env_id,
         setup.make_policy(),

@@ -1,0 +1,115 @@
+"""The rl section of the report: each experiment's metrics on its quick setting."""
+
+import numpy as np
+import pytest
+
+from npml.experiments import run_experiment
+
+
+def _run(key):
+    return run_experiment(f"rl/{key}", quick=True, seed=0)
+
+
+def test_klstd_lqr_bounded_recursion_beats_the_printed_one():
+    m, result = _run("klstd-lqr")
+    rows = np.array(m["rows"], float)
+    # eqs. (10)-(11) as printed lose accuracy; the ALD-coordinate recursion does not
+    assert rows[:, 4].min() < 0.5 * rows[:, 3].min()
+    assert rows[:, 4].min() < 1.5 * rows[:, 5].min()
+    assert m["stream_rows"][-1][2] < m["stream_rows"][0][2]  # more data helps it
+    assert m["cost_rows"][-1][4] > 3  # re-solving is slower at the largest m
+    assert {c.agrees for c in result.comparisons} >= {True, False}
+
+
+def test_klstd_gym_against_monte_carlo_values():
+    m, result = _run("klstd-gym")
+    by = {(r[0], r[1]): r[3] for r in m["rows"]}
+    for env_id in ("Pendulum-v1", "MountainCarContinuous-v0"):
+        assert by[(env_id, "batch LSTD, same dictionary")] < 0.5
+        assert np.isfinite(by[(env_id, "ALD coordinates (npml)")])
+    assert len(result.comparisons) == 2
+
+
+def test_laplacian_sparsification_reports_spread_over_seeds():
+    m, result = _run("laplacian-sparsification")
+    assert m["n_seeds"] >= 2
+    rows = m["rows"]
+    assert len(rows) == len(m["caps"]) * len(m["rules"])
+    assert all(r[2] > 0 and r[3] >= 0 for r in rows)
+    assert len(result.comparisons) == 2
+
+
+def test_pg_variance_cells_and_verdicts():
+    m, result = _run("pg-variance")
+    exact = np.asarray(m["exact"])
+    assert np.linalg.norm(exact) > 0
+    cell = next(c for c in m["cells"] if c["noise"] == 0.0 and c["episodes"] == 20)
+    G = {k: np.asarray(v) for k, v in cell["grads"].items()}
+    var = {k: G[k].var(0).sum() for k in G}
+    # without reward noise even the exact Q cannot reduce the variance much; the
+    # all-action gradient (no score-function noise) does
+    assert var["oracle"] > 0.5 * var["mc"]
+    assert var["all-action"] < 0.05 * var["mc"]
+    assert 0 < cell["share"] < 0.05
+    noisy = next(c for c in m["cells"] if c["noise"] == max(m["noises"]))
+    assert noisy["share"] > 0.2
+    assert len(result.comparisons) == 3
+
+
+def test_pg_learning_curves():
+    m, result = _run("pg-learning")
+    for curves in m["curves"].values():
+        c = np.asarray(curves)
+        assert c.shape == (m["n_seeds"], m["n_iter"] + 1)
+    assert np.all(np.asarray(m["curves"]["Monte-Carlo (eq. 3)"])[:, 0] < m["J_opt"])
+    assert len(result.comparisons) >= 3
+
+
+def test_gibbs_exploration_rows():
+    m, result = _run("gibbs-exploration")
+    assert len(m["rows"]) == 5
+    assert result.comparisons[0].agrees is not None
+
+
+def test_pg_gym_reads_the_benchmark_files(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+    m, result = _run("pg-gym")
+    assert m["sources"] == {"npml": None, "stable-baselines3": None}
+    assert "No benchmark results" in result.summary
+    run = {
+        "task": "pendulum-swingup",
+        "method": "mc",
+        "seed": 0,
+        "budget": 600,
+        "steps": [200, 400, 600],
+        "mean_return": [-1500.0, -300.0, -150.0],
+        "solved_at": -200.0,
+    }
+    (tmp_path / "rl_learning.json").write_text(
+        json.dumps(
+            {
+                "command": "python bench/bench_rl.py",
+                "date": "2026-01-01",
+                "machine": "x",
+                "runs": {"pendulum-swingup/mc/0": run},
+            }
+        )
+    )
+    m, result = _run("pg-gym")
+    assert m["sources"]["npml"]["date"] == "2026-01-01"
+    assert m["runs"][0]["runs"][0]["hit"] == 600
+    assert "2026-01-01" in result.summary
+
+
+@pytest.mark.parametrize("key", ["manifold-maze", "maze-online"])
+def test_maze_experiments(key):
+    m, result = _run(key)
+    if key == "manifold-maze":
+        assert len(m["rows"]) == 2 and all(r[1] < 0.5 for r in m["rows"])
+    else:
+        for rows in m["results"].values():
+            assert len(rows) == m["rounds"] * m["n_seeds"]
+            assert all(-1 <= r[4] <= 1 for r in rows)
+    assert result.comparisons
