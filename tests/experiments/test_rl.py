@@ -50,7 +50,7 @@ def test_pg_variance_cells_and_verdicts():
     # all-action gradient (no score-function noise) does
     assert var["oracle"] > 0.5 * var["mc"]
     assert var["all-action"] < 0.05 * var["mc"]
-    assert 0 < cell["share"] < 0.05
+    assert cell["share"] == 0.0  # no reward noise added (the process noise is in both)
     noisy = next(c for c in m["cells"] if c["noise"] == max(m["noises"]))
     assert noisy["share"] > 0.2
     assert len(result.comparisons) == 3

@@ -10,7 +10,8 @@ and scikit-learn's readable ``repr``.  This mixin lends them scikit-learn's own 
 from __future__ import annotations
 
 from sklearn.base import BaseEstimator
-from sklearn.utils._param_validation import validate_parameter_constraints
+
+from ..utils._sklearn_compat import validate_parameter_constraints
 
 __all__ = ["ParamsMixin"]
 

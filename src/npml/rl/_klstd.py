@@ -44,10 +44,10 @@ from typing import ClassVar
 import numpy as np
 from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process.kernels import RBF, Kernel
-from sklearn.utils._param_validation import Interval, StrOptions
 
 from ..gaussian_process._kernels import make_kernel_diag, make_kernel_vector
 from ..utils import check_array_arg, check_bool_array_arg, check_scalar_arg
+from ..utils._sklearn_compat import Interval, StrOptions
 from ._base import ParamsMixin
 from ._data import Transitions
 from ._proximity import proximity_graph

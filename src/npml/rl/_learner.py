@@ -25,8 +25,8 @@ from typing import ClassVar
 import numpy as np
 from sklearn.base import clone
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions
 from ._base import ParamsMixin
 from ._data import Transitions, collect_rollouts
 from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient

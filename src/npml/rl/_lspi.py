@@ -15,9 +15,9 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.exceptions import NotFittedError
-from sklearn.utils._param_validation import Interval
 
 from ..utils import check_array_arg
+from ..utils._sklearn_compat import Interval
 from ._base import ParamsMixin
 from ._data import Transitions
 
@@ -69,7 +69,7 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         if not (callable(self.features) or hasattr(self.features, "transform")):
             raise ValueError("features must be callable(S) or have a transform method.")
         rest = {k: v for k, v in self._parameter_constraints.items() if k != "features"}
-        from sklearn.utils._param_validation import validate_parameter_constraints
+        from ..utils._sklearn_compat import validate_parameter_constraints
 
         params = {k: v for k, v in self.get_params(deep=False).items() if k != "features"}
         validate_parameter_constraints(rest, params, caller_name=type(self).__name__)

@@ -34,10 +34,10 @@ from scipy.sparse.csgraph import shortest_path
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.exceptions import NotFittedError
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..utils import check_array_arg
+from ..utils._sklearn_compat import Interval, StrOptions
 from ._base import ParamsMixin
 
 __all__ = ["OnlineShortestPathGraph", "ShortestPathGPRegressor"]

@@ -48,10 +48,10 @@ from typing import Any, ClassVar
 import numpy as np
 from sklearn.base import clone
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, Sum, WhiteKernel
-from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 
 from ..gaussian_process import SparseOnlineGPRegressor
 from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+from ..utils._sklearn_compat import HasMethods, Interval, StrOptions
 from ._base import ParamsMixin
 from ._data import Transitions, returns_to_go
 
