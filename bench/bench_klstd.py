@@ -1,5 +1,8 @@
 """Benchmark: kernel LSTD updates per second against re-solving, by dictionary size (§2.5.2).
 
+Both one-pass learners are timed: ``KernelLSTD`` (eqs. 10-11) and ``KernelRLSTD`` (the
+ALD-coordinate recursion, two extra O(m^2) products per transition).
+
 npml's recursive update (Sherman-Morrison on C = A^{-1}, O(m^2)) against the direct
 alternative that updates A and b and solves ``A w = b`` with LAPACK after every transition
 (O(m^3)); the report's claim is the reduction from cubic to quadratic cost per step.  No
@@ -21,7 +24,7 @@ import numpy as np
 from sklearn.gaussian_process.kernels import RBF
 
 from _timing import median_time
-from npml.rl import KernelLSTD, LinearQuadraticTask
+from npml.rl import KernelLSTD, KernelRLSTD, LinearQuadraticTask
 
 OUT = Path(__file__).parent / "results"
 #: Transitions timed for the (slow) update-and-solve peer.
@@ -61,6 +64,12 @@ def main():
             ),
             args.repeats,
         )
+        _, t_rls = median_time(
+            lambda basis=basis: KernelRLSTD(kernel, discount=task.discount, basis=basis).fit(
+                S, R, S_next
+            ),
+            args.repeats,
+        )
         _, t_direct = median_time(
             lambda basis=basis: _resolve_each_step(
                 kernel, basis, S[:N_DIRECT], R[:N_DIRECT], S_next[:N_DIRECT], task.discount
@@ -72,12 +81,14 @@ def main():
             {
                 "m": m,
                 "npml_updates_per_s": 1 / per_npml,
+                "npml_rlstd_updates_per_s": len(S) / t_rls,
                 "direct_updates_per_s": 1 / per_direct,
                 "speed_up": per_direct / per_npml,
             }
         )
         print(
-            f"m = {m:4d}: npml {1 / per_npml:9.0f} updates/s, update + solve "
+            f"m = {m:4d}: npml {1 / per_npml:9.0f} updates/s (ALD coordinates "
+            f"{len(S) / t_rls:9.0f}), update + solve "
             f"{1 / per_direct:8.0f} updates/s, speed-up {per_direct / per_npml:6.1f}x",
             flush=True,
         )

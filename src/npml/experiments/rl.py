@@ -1155,14 +1155,15 @@ def _bench_dir() -> Path:
     return Path(__file__).resolve().parents[3] / "bench" / "results"
 
 
-def _load(name: str) -> dict | None:
-    path = _bench_dir() / name
-    if not path.exists():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
+def _load(pattern: str) -> list[dict]:
+    """Every results file matching ``pattern`` (several runs of a benchmark may coexist)."""
+    out = []
+    for path in sorted(_bench_dir().glob(pattern)):
+        try:
+            out.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue
+    return out
 
 
 @experiment(
@@ -1180,24 +1181,27 @@ def pg_gym(ctx: Context) -> dict:
 
     out: dict = {"sources": {}}
     curves: dict = {}
-    for label, name, key in (
-        ("npml", "rl_learning.json", "mean_return"),
-        ("stable-baselines3", "rl_peers.json", "episode_return"),
+    for label, pattern, key in (
+        ("npml", "rl_learning*.json", "mean_return"),
+        ("stable-baselines3", "rl_peers*.json", "episode_return"),
     ):
-        rec = _load(name)
-        if rec is None:
+        recs = _load(pattern)
+        if not recs:
             out["sources"][label] = None
             continue
         out["sources"][label] = {
-            "date": rec.get("date"),
-            "command": rec.get("command"),
-            "machine": rec.get("machine"),
-            "versions": rec.get("versions", {}),
+            "date": ", ".join(sorted({str(r.get("date")) for r in recs})),
+            "command": "; ".join(str(r.get("command")) for r in recs),
+            "machine": ", ".join(sorted({str(r.get("machine")) for r in recs})),
+            "versions": recs[0].get("versions", {}),
         }
-        for run in rec["runs"].values():
+        for run in (run for rec in recs for run in rec["runs"].values()):
             window = 10 if key == "episode_return" else 1
             hit = first_step_reaching(run["steps"], run[key], TASKS[run["task"]].solved_at, window)
-            curves.setdefault((run["task"], run["method"]), []).append(
+            method = run["method"]
+            if run["budget"] != TASKS[run["task"]].total_steps:
+                method = f"{method}, {run['budget'] // 1000}k steps"
+            curves.setdefault((run["task"], method), []).append(
                 {
                     "steps": run["steps"],
                     "ret": run[key],
@@ -1228,8 +1232,8 @@ def _(m: dict, ctx: Context) -> Result:
     if not m.get("runs"):
         return Result(
             summary="No benchmark results found: run python bench/bench_rl.py and "
-            "python bench/bench_rl_peers.py (the page reads bench/results/rl_learning.json "
-            "and rl_peers.json); the curves are absent from this page.",
+            "python bench/bench_rl_peers.py (the page reads bench/results/rl_learning*.json "
+            "and rl_peers*.json); the curves are absent from this page.",
             comparisons=[
                 Comparison(
                     "learning on gymnasium tasks",
@@ -1321,7 +1325,11 @@ def _(m: dict, ctx: Context) -> Result:
             )
         )
     return Result(
-        summary=("Learning curves from the benchmark scripts. " + "; ".join(labels) + "."),
+        summary=(
+            "Learning curves from the benchmark scripts. "
+            + "; ".join(labels)
+            + ". (A cached page keeps the files it read; --no-cache re-reads them.)"
+        ),
         figures={"pg_gym": fig},
         tables=[
             Table(
