@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -1267,10 +1268,12 @@ def _(m: dict, ctx: Context) -> Result:
                 Y.append(np.where(idx >= 0, y[np.maximum(idx, 0)], np.nan))
             Y = np.array(Y)
             name = f"{entry['method']} ({runs[0]['source']})"
-            ax.plot(grid, np.nanmedian(Y, 0), label=name)
-            ax.fill_between(
-                grid, np.nanpercentile(Y, 25, 0), np.nanpercentile(Y, 75, 0), alpha=0.12
-            )
+            with warnings.catch_warnings():  # grid points before a run's first episode
+                warnings.simplefilter("ignore", RuntimeWarning)
+                med = np.nanmedian(Y, 0)
+                lo, hi = np.nanpercentile(Y, 25, 0), np.nanpercentile(Y, 75, 0)
+            ax.plot(grid, med, label=name)
+            ax.fill_between(grid, lo, hi, alpha=0.12)
             hits = [r["hit"] for r in runs if r["hit"] is not None]
             final = [np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs]
             rows.append(
