@@ -58,8 +58,13 @@ class _Exploring:
 
     def std(self, S):
         lr = self.learner
-        sd = self.estimator.exploration_std(S, scale=lr.exploration_scale)
-        return np.clip(sd, lr.min_std, lr.max_std)[:, None]
+        sd = self.estimator.exploration_std(S)
+        # lambda of eq. (1) chosen scale-free: on the last batch's states the mean std equals
+        # the policy's own (times exploration_scale), so eq. (1) redistributes exploration
+        # towards uncertain states rather than changing its overall amount
+        ref = getattr(lr, "_sd_reference", None) or float(np.mean(sd)) or 1.0
+        base = float(np.mean(self.policy.std_)) * lr.exploration_scale
+        return np.clip(base * sd / ref, lr.min_std, lr.max_std)[:, None]
 
 
 class PolicyGradientLearner(ParamsMixin):
@@ -75,7 +80,9 @@ class PolicyGradientLearner(ParamsMixin):
         ``None``: ``GPPolicyGradient("mc", baseline="mean")``.
     exploration : {"fixed", "gp-variance", "gibbs"}, default="fixed"
     exploration_scale : float, default=1.0
-        lambda of eq. (1).
+        Eq. (1)'s lambda, scale-free: the eq. (1) std of each state is
+        ``exploration_scale * policy std * sd_GP(s) / mean sd_GP`` (mean over the previous
+        batch's states), so on average it explores as much as the policy's own std.
     min_std, max_std : float, default=0.05, 2.0
         Bounds of the eq. (1) exploration std.
     gibbs_beta : float, default=5.0
@@ -186,6 +193,8 @@ class PolicyGradientLearner(ParamsMixin):
             if self.exploration == "gp-variance" and hasattr(self.estimator_, "q_model_"):
                 std = behaviour.std(data.states)
             grad = self.estimator_.gradient(self.policy_, data, std=std)
+            if self.exploration == "gp-variance":
+                self._sd_reference = float(np.mean(self.estimator_.exploration_std(data.states)))
             self._step(grad)
             self.n_steps_ += len(data)
             self.history_["steps"].append(self.n_steps_)

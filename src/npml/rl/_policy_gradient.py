@@ -128,7 +128,8 @@ class GPPolicyGradient(ParamsMixin):
     Attributes
     ----------
     q_model_ : fitted regressor
-        The GP of Q of the last call (estimators "gp"/"all-action", baselines "gp").
+        The GP of Q of the last call (estimators "gp"/"all-action", baseline "gp"; with
+        baseline "crossfit" alone, the last fold's GP).
     gradient_ : ndarray of shape (n_params,)
         The last estimate (also returned by :meth:`gradient`).
 
@@ -378,7 +379,8 @@ class GPPolicyGradient(ParamsMixin):
         fold = data.episode_index() % k
         base = np.zeros(len(data))
         S = data.states
-        saved = {a: getattr(self, a) for a in ("_s_scale",) if hasattr(self, a)}
+        needs_q = self.estimator in ("gp", "all-action")
+        saved = {a: getattr(self, a) for a in ("_s_scale",) if needs_q and hasattr(self, a)}
         for f in range(k):
             train = fold != f
             self._s_scale = (S[train].mean(0), np.where(S[train].std(0) > 0, S[train].std(0), 1.0))
@@ -395,7 +397,11 @@ class GPPolicyGradient(ParamsMixin):
             self._remember(model)
             Zs = (S[~train] - self._s_scale[0]) / self._s_scale[1]
             base[~train] = self._integrated(model, (mean, scale), Zs, A.shape[1], grad=False)
-        self.__dict__.update(saved)
+            last = (model, (mean, scale), self._s_scale)
+        if saved:  # the main GP of Q (estimator "gp" / "all-action") stays the model of record
+            self.__dict__.update(saved)
+        else:  # otherwise the last fold's GP serves eq. (1) and the Gibbs policy
+            self.q_model_, self._q_scale, self._s_scale = last
         return base
 
     def _bq(self, policy, data: Transitions, A, std) -> np.ndarray:
