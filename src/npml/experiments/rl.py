@@ -808,20 +808,34 @@ def _(m: dict, ctx: Context) -> Result:
     v_or = stats[(hi, nN, "oracle")]["var"]
     v_or0 = stats[(noises[0], nN, "oracle")]["var"] / stats[(noises[0], nN, "mc")]["var"]
     v_cf = stats[(hi, nN, "mc-cf")]["var"]
-    cf_z = stats[(hi, nN, "mc-cf")]["bias_z"]
+    # the baseline over every cell: variance ratio and the largest |bias| / SE
+    cf_ratios = [
+        stats[(z, n, "mc-cf")]["var"] / stats[(z, n, "mc")]["var"] for z in noises for n in episodes
+    ]
+    cf_z = max(stats[(z, n, "mc-cf")]["bias_z"] for z in noises for n in episodes)
+    cf_half = sum(r < 0.5 for r in cf_ratios)
+    v_cf0 = stats[(noises[0], nN, "mc-cf")]["var"] / stats[(noises[0], nN, "mc")]["var"]
     aa = stats[(hi, nN, "all-action")]
+    aa0 = stats[(noises[0], nN, "all-action")]
     bq, rf = stats[(hi, nN, "bq")], stats[(hi, nN, "reinforce")]
     return Result(
         summary=(
             f"With {nN} roll-outs and return noise at {100 * shares[hi]:.0f}% of the return's "
             f"variance, the GP action values of eq. (4) change the gradient's variance by "
-            f"×{v_gp / v_mc:.2f} against Monte-Carlo returns; even the exact Q at the sampled "
-            f"actions gives ×{v_or / v_mc:.2f} (×{v_or0:.2f} without reward noise): the "
-            f"variance comes from the score times V(s), which only a baseline removes. The "
-            f"cross-fitted GP baseline gives ×{v_cf / v_mc:.2f} with no detectable bias "
-            f"(largest |bias|/SE {cf_z:.1f}); npml's all-action gradient has MSE "
-            f"{aa['mse']:.2f} (MC {stats[(hi, nN, 'mc')]['mse']:.1f}) at relative bias "
-            f"{aa['bias']:.2f} and mean angle {aa['angle']:.0f}°."
+            f"×{v_gp / v_mc:.2f} against Monte-Carlo returns, the exact Q at the sampled "
+            f"actions ×{v_or / v_mc:.2f}; without reward noise the exact Q gives ×{v_or0:.2f}"
+            + (
+                " (the variance is then the score times V(s), which only a baseline removes). "
+                if v_or0 > 0.8
+                else ". "
+            )
+            + f"The "
+            f"cross-fitted GP baseline gives ×{v_cf0:.2f} without reward noise and "
+            f"×{v_cf / v_mc:.2f} at the highest noise (largest |bias|/SE over all cells "
+            f"{cf_z:.1f}); npml's all-action gradient has MSE {aa0['mse']:.2f} without reward "
+            f"noise (MC {stats[(noises[0], nN, 'mc')]['mse']:.1f}) at relative bias "
+            f"{aa0['bias']:.2f} and mean angle {aa0['angle']:.0f}°, and {aa['mse']:.2f} (MC "
+            f"{stats[(hi, nN, 'mc')]['mse']:.1f}, angle {aa['angle']:.0f}°) at the highest."
         ),
         figures={"pg_variance": fig},
         tables=[
@@ -855,20 +869,30 @@ def _(m: dict, ctx: Context) -> Result:
                 "eq. (3)",
                 v_gp < 0.5 * v_mc,
                 if_agrees="With enough return noise, eq. (4) halves the variance or better.",
-                if_differs="Eq. (4) as stated does not: even the exact Q evaluated at the "
-                "sampled actions leaves the variance that comes from the score times V(s). "
-                "The task can show a reduction (the baseline rows do), so the claim needs a "
-                "baseline, not only a smoother Q.",
+                if_differs=(
+                    "Eq. (4) as stated does not. Without reward noise even the exact Q at the "
+                    f"sampled actions gives ×{v_or0:.2f}: the variance is the score times V(s), "
+                    "which only a baseline removes. "
+                    + (
+                        f"With this much return noise the exact Q does reach ×{v_or / v_mc:.2f}"
+                        ", so the claim can hold; the GP's estimate of Q is what falls short."
+                        if v_or < 0.5 * v_mc
+                        else "Even with this much return noise the exact Q does not halve it."
+                    )
+                ),
             ),
             Comparison.judged(
                 "a GP baseline fitted on other episodes removes variance without bias",
                 "npml's reading of §2.2.2 (the GP as a baseline; not in the report)",
-                f"variance ×{v_cf / v_mc:.2f}, largest |bias|/SE {cf_z:.1f}",
-                v_cf < 0.5 * v_mc and cf_z < 3.5,
+                f"variance ratio below 0.5 in {cf_half} of {len(cf_ratios)} cells "
+                f"(×{v_cf0:.2f} without reward noise, {nN} roll-outs); "
+                f"largest |bias|/SE {cf_z:.1f}",
+                cf_half > len(cf_ratios) / 2 and cf_z < 3.5,
                 if_agrees="Cross-fitting makes the baseline independent of each episode's "
                 "actions, so the estimate stays unbiased while the variance drops.",
-                if_differs="The cross-fitted baseline does not both halve the variance and "
-                "stay unbiased here.",
+                if_differs="The cross-fitted baseline does not both halve the variance in most "
+                "cells and stay unbiased here (with much reward noise the GP of the baseline "
+                "is itself noisy).",
             ),
             Comparison.judged(
                 "Bayesian quadrature beats Monte-Carlo on gradient MSE",
