@@ -1220,7 +1220,12 @@ def pg_gym(ctx: Context) -> dict:
             "machine": ", ".join(sorted({str(r.get("machine")) for r in recs})),
             "versions": recs[0].get("versions", {}),
         }
+        seen = set()
         for run in (run for rec in recs for run in rec["runs"].values()):
+            ident = (run["task"], run["method"], run["seed"], run["budget"])
+            if ident in seen:  # the same run in two results files: count it once
+                continue
+            seen.add(ident)
             window = 10 if key == "episode_return" else 1
             hit = first_step_reaching(run["steps"], run[key], TASKS[run["task"]].solved_at, window)
             method = run["method"]
