@@ -486,7 +486,7 @@ def _(m: dict, ctx: Context) -> Result:
 )
 def laplacian_sparsification(ctx: Context) -> dict:
     task = LinearQuadraticTask()
-    seeds = range(2 if ctx.quick else 3)
+    seeds = range(2 if ctx.quick else 4)
     caps = [10, 20] if ctx.quick else [10, 20, 40]
     rules = {
         "ALD only": {},
@@ -969,7 +969,7 @@ def pg_learning(ctx: Context) -> dict:
     if not ctx.quick:
         methods["GP action values, GP re-used (§2.1)"] = ("gp", True)
     seeds = range(2 if ctx.quick else 5)
-    n_iter = 4 if ctx.quick else 8
+    n_iter = 4 if ctx.quick else 10
     curves, J_opt = _lq_learning(ctx, methods, seeds, n_iter)
     return {
         "curves": curves,
@@ -1560,7 +1560,7 @@ def maze_online(ctx: Context) -> dict:
 
     seeds = range(1 if ctx.quick else 2)
     rounds = 2 if ctx.quick else 3
-    per_round = 1500 if ctx.quick else 3000
+    per_round = 1500 if ctx.quick else 4000
     gamma = 0.95
     maze = MazeEnv()
     test = maze.sample_free(300, ctx.rng("test"))
