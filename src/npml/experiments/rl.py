@@ -66,7 +66,7 @@ def _rel_rmse(pred, exact) -> float:
 def klstd_lqr(ctx: Context) -> dict:
     task = LinearQuadraticTask()
     rng = ctx.rng("data")
-    n_episodes = 30 if ctx.quick else 60
+    n_episodes = 30 if ctx.quick else 100
     S, _, R, S_next = task.rollouts(
         _GAIN, n_episodes=n_episodes, horizon=60, action_std=_ACTION_STD, random_state=rng
     )
@@ -100,7 +100,7 @@ def klstd_lqr(ctx: Context) -> dict:
             ]
         )
     # longer streams: does either recursion improve with more data?
-    lengths = [1500, 6000] if ctx.quick else [1500, 6000, 12000]
+    lengths = [1500, 6000] if ctx.quick else [1500, 6000, 24000]
     stream_rows = []
     Sl, _, Rl, Snl = task.rollouts(
         _GAIN,
@@ -121,7 +121,7 @@ def klstd_lqr(ctx: Context) -> dict:
         )
     # cost per transition against the dictionary size (fixed dictionaries)
     sizes = [25, 50, 100, 200] if ctx.quick else [25, 50, 100, 200, 400]
-    n_time = 1000 if ctx.quick else 2000
+    n_time = 1000 if ctx.quick else 3000
     Sx, _, Rx, Snx = task.rollouts(
         _GAIN, n_episodes=n_time // 50, horizon=50, action_std=_ACTION_STD, random_state=rng
     )
