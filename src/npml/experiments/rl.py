@@ -1338,7 +1338,9 @@ def _(m: dict, ctx: Context) -> Result:
             Comparison(
                 f"{task}: final return, best npml method against best peer",
                 _REFERENCE.get(task, ""),
-                f"npml {best_ours:.1f}; stable-baselines3 {best_peer:.1f} (same budget)",
+                f"npml {best_ours:.1f}; "
+                + (f"stable-baselines3 {best_peer:.1f}" if peers else "stable-baselines3: absent")
+                + " (same environment; budgets in the table)",
                 None,
                 "Not like-for-like with the zoo numbers (deterministic evaluation, tuned "
                 "hyperparameters, other budgets); ours are training-episode returns.",
@@ -1347,7 +1349,7 @@ def _(m: dict, ctx: Context) -> Result:
         solved = [r for r in ours if r[6] is not None]
         comps.append(
             Comparison.judged(
-                f"{task}: an npml GP-based method reaches the threshold {TASKS[task].solved_at:g}",
+                f"{task}: an npml method reaches the threshold {TASKS[task].solved_at:g}",
                 "§2: GP-based RL for real-life problems (no number given)",
                 ", ".join(f"{r[1]} {r[5]}" for r in ours),
                 bool(solved),
