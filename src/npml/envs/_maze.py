@@ -176,7 +176,8 @@ class MazeEnv(gym.Env):
 
         ``T = ceil(geodesic distance / step_size)``, up to the lattice spacing.
         """
-        T = np.ceil(self.geodesic_distance(P) / self.step_size)
+        # the tolerance keeps a whole number of steps (a sum of lattice edges) from rounding up
+        T = np.ceil(self.geodesic_distance(P) / self.step_size - 1e-6)
         if discount == 1.0:
             return -T
         return -(1 - discount**T) / (1 - discount)

@@ -1518,24 +1518,40 @@ def _(m: dict, ctx: Context) -> Result:
     )
 
 
-_MAZE_ACTIONS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+# the eight compass moves: with them the max-norm path length of MazeEnv.geodesic_distance
+# is the number of steps (four axis moves would make it an L1 length the oracle does not give)
+_MAZE_ACTIONS = np.array([[i, j] for i in (-1.0, 0.0, 1.0) for j in (-1.0, 0.0, 1.0) if i or j])
 
 
-def _lookahead_success(maze, V, starts, max_steps=150) -> tuple[float, float]:
-    """Greedy one-step look-ahead on V through the maze's dynamics, from each start."""
-    ok, steps = [], []
+def _greedy_control(maze, q_values, starts, max_steps=150) -> tuple[np.ndarray, np.ndarray]:
+    """Act greedily on ``q_values(S) -> (n, n_actions)`` from every start at once.
+
+    Returns whether each start reached the goal within ``max_steps`` and its step count.
+    """
+    S = np.array(starts, float)
+    done = maze.at_goal(S)
+    steps = np.zeros(len(S), int)
+    for _ in range(max_steps):
+        live = np.flatnonzero(~done)
+        if live.size == 0:
+            break
+        a = np.argmax(q_values(S[live]), axis=1)
+        S[live] = maze.next_positions(S[live], _MAZE_ACTIONS[a])
+        steps[live] += 1
+        done[live] = maze.at_goal(S[live])
+    return done, steps
+
+
+def _lookahead_q(maze, V, gamma):
+    """``Q(s, a) = -1 + gamma V(s')`` through the maze's dynamics (``V = 0`` at the goal)."""
     k = len(_MAZE_ACTIONS)
-    for p0 in starts:
-        s = p0.copy()
-        taken = 0
-        while taken < max_steps and not maze.at_goal(s[None])[0]:
-            nxt = maze.next_positions(np.repeat(s[None], k, 0), _MAZE_ACTIONS)
-            val = np.where(maze.at_goal(nxt), np.inf, V(nxt))
-            s = nxt[int(np.argmax(val))]
-            taken += 1
-        ok.append(bool(maze.at_goal(s[None])[0]))
-        steps.append(taken)
-    return float(np.mean(ok)), float(np.mean(steps))
+
+    def q(S):
+        nxt = maze.next_positions(np.repeat(S, k, 0), np.tile(_MAZE_ACTIONS, (len(S), 1)))
+        v = np.where(maze.at_goal(nxt), 0.0, V(nxt))
+        return (-1.0 + gamma * v).reshape(len(S), k)
+
+    return q
 
 
 @experiment(
@@ -1547,7 +1563,7 @@ def _lookahead_success(maze, V, starts, max_steps=150) -> tuple[float, float]:
     "with each batch of exploration, with temporal edges between consecutive states; its "
     "shortest-path Gaussian features represent Q for least-squares policy iteration, against "
     "Euclidean Gaussian features on the same nodes; value accuracy against the maze's exact "
-    "optimal value and greedy success from starts behind the wall.",
+    "optimal value and greedy control from starts behind the wall, over several seeds.",
 )
 def maze_online(ctx: Context) -> dict:
     import gymnasium as gym
@@ -1560,143 +1576,179 @@ def maze_online(ctx: Context) -> dict:
         collect_rollouts,
     )
 
-    seeds = range(1 if ctx.quick else 2)
+    seeds = range(2 if ctx.quick else 4)
     rounds = 2 if ctx.quick else 3
-    per_round = 1500 if ctx.quick else 4000
+    per_round = 3000 if ctx.quick else 4000
     gamma = 0.95
+    ls = 0.1
     maze = MazeEnv()
     test = maze.sample_free(300, ctx.rng("test"))
     exact = maze.optimal_value(test, gamma)
     band = (np.abs(test[:, 0] - 0.5) < 0.15) & (test[:, 1] < 0.8)
-    starts = maze.sample_free(200, ctx.rng("starts"))
-    starts = starts[starts[:, 0] < 0.4][: 5 if ctx.quick else 10]
+    starts = maze.sample_free(400, ctx.rng("starts"))
+    starts = starts[starts[:, 0] < 0.4][: 20 if ctx.quick else 40]
+    opt_steps = np.ceil(maze.geodesic_distance(starts) / maze.step_size - 1e-6)
+
+    # the oracle: greedy control on the exact optimal value must reach the goal
+    oracle = {}
+    for name, V in (
+        ("exact optimal value", lambda X: maze.optimal_value(X, gamma)),
+        ("exact path length", lambda X: -maze.geodesic_distance(X)),
+    ):
+        ok, st = _greedy_control(maze, _lookahead_q(maze, V, gamma), starts)
+        oracle[name] = [float(ok.mean()), float(np.mean(st[ok] / opt_steps[ok])) if ok.any() else None]
+
     variants = {
         "graph, rule (1), temporal edges": {"rule": "nearest", "temporal_edges": True},
         "graph, rule (2), temporal edges": {"rule": "kernel", "temporal_edges": True},
         "graph, rule (1), no temporal edges": {"rule": "nearest", "temporal_edges": False},
         "Euclidean Gaussian, same nodes": None,
     }
+    ref = "graph, rule (1), temporal edges"
     results = {v: [] for v in variants}
 
     def explore(S, rng):
         return _MAZE_ACTIONS[rng.integers(len(_MAZE_ACTIONS), size=len(S))]
 
-    for seed in ctx.progress(seeds, "seeds"):
-        rng = ctx.rng(f"explore{seed}")
-        env = gym.wrappers.TimeLimit(MazeEnv(start="uniform"), 100)
-        graphs = {
-            v: OnlineShortestPathGraph(0.09, node_spacing=0.07, length_scale=0.2, **kw)
-            for v, kw in variants.items()
-            if kw is not None
-        }
-        parts = []
-        for r in range(rounds):
-            batch = collect_rollouts(env, explore, n_steps=per_round, random_state=rng)
-            parts.append(batch)
-            data = Transitions.concatenate(parts)
-            for v in variants:
-                if variants[v] is None:
-                    feats = RBFFeatures(
-                        graphs["graph, rule (1), temporal edges"].nodes_, 0.2, bias=False
-                    )
-                else:
-                    graphs[v].partial_fit(batch)  # the graph grows with the new batch only
-                    feats = graphs[v]
-                lspi = LeastSquaresPolicyIteration(
-                    feats,
-                    _MAZE_ACTIONS,
-                    discount=gamma,
-                    n_iter=5 if ctx.quick else 8,
-                    regularization=1e-2,
-                ).fit(data)
-
-                def V(X, lspi=lspi):
-                    return lspi.q_values(X).max(1)
-
-                pred = V(test)
-                succ, steps = _lookahead_success(maze, V, starts)
-                n_nodes = (
-                    graphs["graph, rule (1), temporal edges"].n_nodes_
-                    if variants[v] is None
-                    else graphs[v].n_nodes_
+    jobs = [(seed, r) for seed in seeds for r in range(rounds)]
+    graphs: dict = {}
+    parts: list = []
+    env = gym.wrappers.TimeLimit(MazeEnv(start="uniform"), 100)
+    for seed, r in ctx.progress(jobs, "seeds x rounds"):
+        if r == 0:
+            rng = ctx.rng(f"explore{seed}")
+            graphs = {
+                v: OnlineShortestPathGraph(
+                    0.09, node_spacing=0.07, length_scale=ls, normalize=True, **kw
                 )
-                results[v].append(
-                    [
-                        seed,
-                        r,
-                        len(data),
-                        n_nodes,
-                        float(np.corrcoef(pred, exact)[0, 1]),
-                        float(np.sqrt(np.mean((pred - exact)[band] ** 2))),
-                        succ,
-                        steps,
-                    ]
-                )
-    return {"results": results, "rounds": rounds, "n_seeds": len(seeds)}
+                for v, kw in variants.items()
+                if kw is not None
+            }
+            parts = []
+        batch = collect_rollouts(env, explore, n_steps=per_round, random_state=rng)
+        parts.append(batch)
+        data = Transitions.concatenate(parts)
+        for v in variants:
+            if variants[v] is None:
+                feats = RBFFeatures(graphs[ref].nodes_, ls, bias=False, normalize=True)
+            else:
+                graphs[v].partial_fit(batch)  # the graph grows with the new batch only
+                feats = graphs[v]
+            lspi = LeastSquaresPolicyIteration(
+                feats,
+                _MAZE_ACTIONS,
+                discount=gamma,
+                n_iter=8,
+                regularization=1e-2,
+                prior_value=-1.0 / (1.0 - gamma),  # never reaching the goal
+            ).fit(data)
+
+            def V(X, lspi=lspi):
+                return lspi.q_values(X).max(1)
+
+            pred = V(test)
+            ok_q, st_q = _greedy_control(maze, lspi.q_values, starts)
+            ok_v, _ = _greedy_control(maze, _lookahead_q(maze, V, gamma), starts)
+            results[v].append(
+                [
+                    seed,
+                    r,
+                    len(data),
+                    graphs[ref].n_nodes_,
+                    float(np.corrcoef(pred, exact)[0, 1]),
+                    float(np.sqrt(np.mean((pred - exact)[band] ** 2))),
+                    float(ok_q.mean()),
+                    float(np.mean(st_q[ok_q] / opt_steps[ok_q])) if ok_q.any() else None,
+                    float(ok_v.mean()),
+                    lspi.n_iter_,
+                ]
+            )
+    return {
+        "results": results,
+        "rounds": rounds,
+        "n_seeds": len(seeds),
+        "n_starts": len(starts),
+        "oracle": oracle,
+    }
 
 
 @maze_online.render
 def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
 
-    res = {k: np.asarray(v, float) for k, v in m["results"].items()}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+    res = {k: np.asarray(v, dtype=float) for k, v in m["results"].items()}
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), layout="constrained")
     rows = []
     for name, a in res.items():
         steps = sorted(set(a[:, 2]))
-        corr = [np.median(a[a[:, 2] == s, 4]) for s in steps]
-        band = [np.median(a[a[:, 2] == s, 5]) for s in steps]
-        axes[0].plot(steps, corr, "o-", label=name)
-        axes[1].plot(steps, band, "o-", label=name)
+        for ax, col in zip(axes, (4, 5, 6), strict=True):
+            ax.plot(steps, [np.median(a[a[:, 2] == s, col]) for s in steps], "o-", label=name)
         last = a[a[:, 1] == a[:, 1].max()]
+        succ = last[:, 6]
+        ratio = last[:, 7][np.isfinite(last[:, 7])]
         rows.append(
             [
                 name,
                 int(np.median(last[:, 3])),
                 float(np.median(last[:, 4])),
                 float(np.median(last[:, 5])),
-                float(np.mean(last[:, 6])),
-                float(np.median(last[:, 7])),
+                float(np.mean(succ)),
+                f"{np.min(succ):.2f}-{np.max(succ):.2f}",
+                float(np.median(ratio)) if ratio.size else None,
+                float(np.mean(last[:, 8])),
             ]
         )
-    axes[0].set_xlabel("exploration steps so far")
+    for name, (succ, ratio) in m["oracle"].items():
+        rows.append([f"(oracle) {name}", None, 1.0, 0.0, succ, "", ratio, succ])
     axes[0].set_ylabel("correlation of max_a Q with the optimal V")
-    axes[1].set_xlabel("exploration steps so far")
-    axes[1].set_ylabel("RMSE near the wall")
-    axes[0].legend(fontsize=7)
+    axes[1].set_ylabel("value RMSE near the wall")
+    axes[2].set_ylabel("greedy success from behind the wall")
+    axes[1].set_yscale("log")
     for ax in axes:
-        ax.set_title("LSPI on npml/Maze-v0 (median over seeds)", fontsize=9)
+        ax.set_xlabel("exploration steps so far")
+    axes[2].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"LSPI on npml/Maze-v0, median over {m['n_seeds']} seeds", fontsize=10)
     tab = {r[0]: r for r in rows}
     g1 = tab["graph, rule (1), temporal edges"]
+    g2 = tab["graph, rule (2), temporal edges"]
     eu = tab["Euclidean Gaussian, same nodes"]
+    orc = m["oracle"]["exact optimal value"][0]
     return Result(
         summary=(
-            "With the graph grown on line from random exploration, "
+            f"Greedy control on the exact optimal value reaches the goal from {100 * orc:.0f}% "
+            f"of {m['n_starts']} starts behind the wall (the check on the control rule). "
+            "With the graph grown on line from random exploration, over "
+            f"{m['n_seeds']} seeds: "
             + "; ".join(
                 f"{r[0]}: value correlation {r[2]:.2f}, near-wall RMSE {r[3]:.2f}, "
                 f"greedy success {100 * r[4]:.0f}%"
                 for r in rows
+                if not r[0].startswith("(oracle)")
             )
             + "."
         ),
         figures={"maze_online": fig},
         tables=[
             Table(
-                "After the last round (medians over seeds)",
+                "After the last round (medians over seeds; success: mean over seeds)",
                 [
                     "features",
                     "nodes",
                     "corr(max_a Q, V*)",
                     "RMSE near the wall",
-                    "greedy success from behind the wall",
-                    "steps",
+                    "greedy-on-Q success",
+                    "range over seeds",
+                    "steps / optimal steps",
+                    "look-ahead success",
                 ],
                 rows,
-                note="Random exploration (4 moves) from uniform starts, 100-step "
-                "episodes; graph: epsilon 0.09 (below the wall's 0.1 thickness), nodes "
-                "0.07 apart, path-length scale 0.2; LSPI (5 sweeps quick, 8 full), "
-                "ridge 0.01, discount 0.95; greedy one-step look-ahead on max_a Q "
-                "through the maze's dynamics from starts left of the wall (150 steps). "
+                note="Random exploration (8 compass moves) from uniform starts, 100-step "
+                "episodes; graph: epsilon 0.09 (below the wall's 0.1 thickness), nodes 0.07 "
+                "apart, path-length scale 0.1, features normalised to sum to one; LSPI (8 "
+                "sweeps), ridge 0.01 towards the value of never reaching the goal "
+                "(-1/(1-gamma)), discount 0.95. Greedy-on-Q: LSPI's own policy; look-ahead: "
+                "-1 + gamma max_a Q(s') through the maze's dynamics; 150 steps from starts "
+                "left of the wall. Oracle rows: the same look-ahead on the exact value. "
                 "Rule (2) as npml reads it: the kernel-weighted mean of path lengths over "
                 "nearby nodes.",
             )
@@ -1716,12 +1768,13 @@ def _(m: dict, ctx: Context) -> Result:
             Comparison.judged(
                 "the learned Q drives the agent around the wall",
                 "§2.3 (learning, not only representing; no number)",
-                f"greedy success: graph {100 * g1[4]:.0f}%, Euclidean {100 * eu[4]:.0f}%",
+                f"greedy success: graph rule (1) {100 * g1[4]:.0f}%, rule (2) "
+                f"{100 * g2[4]:.0f}%, Euclidean {100 * eu[4]:.0f}% (oracle {100 * orc:.0f}%)",
                 g1[4] > eu[4],
-                if_agrees="Greedy control on the graph-based Q reaches the goal more often.",
+                if_agrees="Greedy control on the graph-based Q reaches the goal more often "
+                "than on the Euclidean one.",
                 if_differs="Greedy control does not reach the goal more often with the graph "
-                "features: value errors of a few steps leave local maxima that one-step "
-                "look-ahead cannot escape.",
+                "features.",
             ),
         ],
     )

@@ -43,6 +43,13 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         Most policy-iteration sweeps (stops earlier when the greedy actions stop changing).
     regularization : float, default=1e-3
         Ridge on A.
+    prior_value : float, default=0.0
+        The value the ridge shrinks ``Q`` towards: ``Q(s, a) = prior_value + phi(s)^T w_a``.
+        Pairs ``(s, a)`` the data barely covers get about ``prior_value``; with the default
+        0 and negative rewards they look better than every visited action, and the greedy
+        step of policy iteration chases them (optimism that no data corrects).  A
+        pessimistic prior (e.g. ``min reward / (1 - discount)``, the value of never reaching
+        a goal) removes that bias.
 
     Attributes
     ----------
@@ -56,14 +63,25 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         "discount": [Interval(Real, 0, 1, closed="left")],
         "n_iter": [Interval(Integral, 1, None, closed="left")],
         "regularization": [Interval(Real, 0, None, closed="neither")],
+        "prior_value": [Real],
     }
 
-    def __init__(self, features, actions, *, discount=0.95, n_iter=20, regularization=1e-3):
+    def __init__(
+        self,
+        features,
+        actions,
+        *,
+        discount=0.95,
+        n_iter=20,
+        regularization=1e-3,
+        prior_value=0.0,
+    ):
         self.features = features
         self.actions = actions
         self.discount = discount
         self.n_iter = n_iter
         self.regularization = regularization
+        self.prior_value = prior_value
 
     def _validate_params(self) -> None:
         if not (callable(self.features) or hasattr(self.features, "transform")):
@@ -100,13 +118,17 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         Phi = _features(self.features, data.states)
         Phi_n = _features(self.features, data.next_states)
         Phi_n[data.terminated] = 0.0
-        m = Phi.shape[1]
         gamma = float(self.discount)
+        m = Phi.shape[1]
         # A = sum_i phi(s_i, a_i) (phi(s_i, a_i) - gamma phi(s'_i, pi(s'_i)))^T in blocks of
         # m x m per action pair: k^2 small products instead of one sparse (k m)^2 one
         masks = [a_idx == a for a in range(k)]
         diag = [Phi[mk].T @ Phi[mk] for mk in masks]
-        b = np.concatenate([Phi[mk].T @ data.rewards[mk] for mk in masks])
+        # Q = q0 + phi^T w: the Bellman equation for w has rewards r - q0 (terminal) and
+        # r - (1 - gamma) q0 (otherwise), so the ridge shrinks Q towards q0
+        q0 = float(self.prior_value)
+        r = data.rewards - np.where(data.terminated, q0, (1.0 - gamma) * q0)
+        b = np.concatenate([Phi[mk].T @ r[mk] for mk in masks])
         W = np.zeros((k, m))
         greedy = np.zeros(len(data), int)
         for it in range(int(self.n_iter)):
@@ -133,7 +155,7 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         """``Q(s, a)`` for every action, shape (n, n_actions)."""
         if not hasattr(self, "weights_"):
             raise NotFittedError("call fit first.")
-        return _features(self.features, np.atleast_2d(S)) @ self.weights_.T
+        return self.prior_value + _features(self.features, np.atleast_2d(S)) @ self.weights_.T
 
     def predict(self, S) -> np.ndarray:
         """Greedy actions, shape (n, action_dim)."""

@@ -211,7 +211,10 @@ class OnlineShortestPathGraph(ParamsMixin):
       averaged the same way.
 
     :meth:`transform` gives the features ``exp(-SP(x, x_j)^2 / (2 length_scale^2))``
-    (eq. 5) over the nodes, for value learners (LSTD, LSPI) that need no PSD kernel.
+    (eq. 5) over the nodes, for value learners (LSTD, LSPI) that need no PSD kernel; with
+    ``normalize=True`` divided by their sum (a normalised RBF network: every state's
+    features sum to one, so least-squares policy iteration stays stable where raw,
+    overlapping features make it oscillate).
 
     Parameters
     ----------
@@ -222,6 +225,8 @@ class OnlineShortestPathGraph(ParamsMixin):
     temporal_edges : bool, default=True
     rule : {"nearest", "kernel"}, default="nearest"
     max_nodes : int, default=2000
+    normalize : bool, default=False
+        Features divided by their sum in :meth:`transform`.
 
     Attributes
     ----------
@@ -240,6 +245,7 @@ class OnlineShortestPathGraph(ParamsMixin):
         "temporal_edges": ["boolean"],
         "rule": [StrOptions({"nearest", "kernel"})],
         "max_nodes": [Interval(Integral, 1, None, closed="left")],
+        "normalize": ["boolean"],
     }
 
     def __init__(
@@ -252,6 +258,7 @@ class OnlineShortestPathGraph(ParamsMixin):
         temporal_edges=True,
         rule="nearest",
         max_nodes=2000,
+        normalize=False,
     ):
         self.epsilon = epsilon
         self.node_spacing = node_spacing
@@ -260,6 +267,7 @@ class OnlineShortestPathGraph(ParamsMixin):
         self.temporal_edges = temporal_edges
         self.rule = rule
         self.max_nodes = max_nodes
+        self.normalize = normalize
 
     def _edge(self, d):
         return d**2 if self.edge_weight == "squared" else d
@@ -390,4 +398,7 @@ class OnlineShortestPathGraph(ParamsMixin):
         """Features ``exp(-SP(x, x_j)^2 / (2 length_scale^2))`` over the nodes, (n, n_nodes_)."""
         SP = self.path_lengths(X)
         with np.errstate(over="ignore"):
-            return np.exp(-0.5 * (SP / self.length_scale) ** 2)
+            F = np.exp(-0.5 * (SP / self.length_scale) ** 2)
+        if self.normalize:  # a state no node reaches keeps all-zero features
+            F /= np.maximum(F.sum(axis=1, keepdims=True), 1e-300)
+        return F
