@@ -7,12 +7,45 @@ from numbers import Integral
 from typing import ClassVar
 
 import numpy as np
-from sklearn.utils._param_validation import Interval, StrOptions
 
-from ._base import BaseBinaryEncoder
-from ._dask import pca_from_moments, pca_moments
+from ..utils._sklearn_compat import Interval, StrOptions
+from ._base import BaseBinaryEncoder, affine_scores
+from ._dask import pca_moments
 
 __all__ = ["ITQ", "LinearSpectralHashing", "PCAHashing", "SpectralHashing"]
+
+
+def top_eigh(M: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k largest eigenpairs of the symmetric matrix M, in decreasing order.
+
+    Only the wanted eigenvectors are computed (LAPACK ``syevr``) when k is small against
+    the dimension.  Each eigenvector's sign is fixed (its largest-magnitude entry positive),
+    so the result does not depend on the LAPACK driver.
+
+    Returns
+    -------
+    w : ndarray of shape (k,)
+    V : ndarray of shape (d, k)
+    """
+    from scipy.linalg import eigh
+
+    M = 0.5 * (M + M.T)
+    d = M.shape[0]
+    k = min(k, d)
+    if 4 * k < d:
+        w, V = eigh(M, subset_by_index=[d - k, d - 1], driver="evr")
+    else:
+        w, V = np.linalg.eigh(M)
+        w, V = w[d - k :], V[:, d - k :]
+    w, V = w[::-1], V[:, ::-1]
+    signs = np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(V.shape[1])])
+    signs[signs == 0] = 1.0
+    return w, V * signs
+
+
+def _pca_from_moments(mean, cov, n_components: int):
+    w, V = top_eigh(cov, n_components)
+    return mean, V, w
 
 
 def _pca(X: np.ndarray, n_components: int):
@@ -20,12 +53,12 @@ def _pca(X: np.ndarray, n_components: int):
     n = X.shape[0]
     mean = X.sum(0) / n
     cov = (X.T @ X) / n - np.outer(mean, mean)
-    return pca_from_moments(mean, cov, n_components)
+    return _pca_from_moments(mean, cov, n_components)
 
 
 def _pca_dask(X, n_components: int):
     mean, cov = pca_moments(X)
-    return pca_from_moments(mean, cov, n_components)
+    return _pca_from_moments(mean, cov, n_components)
 
 
 class PCAHashing(BaseBinaryEncoder):
@@ -54,7 +87,7 @@ class PCAHashing(BaseBinaryEncoder):
         self.mean_, self.components_, _ = _pca_dask(X, self.n_bits)
 
     def _project(self, X):
-        return (X - self.mean_) @ self.components_
+        return affine_scores(X, self.mean_, self.components_)
 
 
 class ITQ(BaseBinaryEncoder):
@@ -109,19 +142,56 @@ class ITQ(BaseBinaryEncoder):
         R, _ = np.linalg.qr(rng.standard_normal((self.n_bits, self.n_bits)))
         losses = []
         n = V.shape[0]
-        for _ in range(self.n_iter):
-            VR = V @ R
-            B = (VR >= 0) * 2.0 - 1.0
-            (VtB,) = compute(V.T @ B)
-            U, _, Wt = np.linalg.svd(np.asarray(VtB))
+        (sq_norm,) = compute((V**2).sum())
+        in_memory = isinstance(V, np.ndarray)
+        if in_memory:
+            V = np.ascontiguousarray(V)
+            VR = np.empty((n, self.n_bits))  # buffers reused: nothing of size n allocated
+            signs, previous = np.empty(VR.shape, bool), np.empty(VR.shape, bool)
+            VtB = None
+        for it in range(self.n_iter):
+            if in_memory:
+                np.matmul(V, R, out=VR)
+                np.greater_equal(VR, 0.0, out=signs)
+                VtB = self._update_vtb(V, VR, signs, previous, VtB, it)
+                signs, previous = previous, signs
+            else:
+                B_lazy = ((V @ R) >= 0) * 2.0 - 1.0
+                (VtB,) = compute(V.T @ B_lazy)
+                VtB = np.asarray(VtB)
+            U, _, Wt = np.linalg.svd(VtB)
             R = U @ Wt
-            (loss,) = compute(((B - V @ R) ** 2).sum())
-            losses.append(float(loss) / n)
+            # ||B - V R||^2 = ||B||^2 + ||V||^2 - 2 tr(R^T V^T B) for orthogonal R: no second
+            # pass over the data (B has n * n_bits entries of +-1)
+            loss = n * self.n_bits + float(sq_norm) - 2.0 * float(np.sum(VtB * R))
+            losses.append(max(loss, 0.0) / n)
         self.rotation_ = R
         self.quantization_loss_ = losses
 
+    @staticmethod
+    def _update_vtb(V, VR, signs, previous, VtB, it):
+        """``V^T B`` for ``B = +-1 where signs``, updated from the last iteration's.
+
+        Once few signs flip (ITQ converges within a few iterations), ``V^T B`` changes by
+        ``2 sum_{flipped (i, j)} (+-1) V[i] e_j^T``: a sparse product instead of an n x b x b
+        one.  Every 10th iteration (and whenever many signs flip) it is recomputed in full,
+        so round-off cannot build up.
+        """
+        if VtB is not None and it % 10:
+            flip = np.not_equal(signs, previous, out=previous)
+            rows, cols = np.nonzero(flip)
+            if rows.size <= 0.02 * flip.size:
+                from scipy.sparse import csr_matrix
+
+                step = np.where(signs[rows, cols], 2.0, -2.0)
+                delta = csr_matrix((step, (cols, rows)), shape=(VR.shape[1], VR.shape[0]))
+                return VtB + (delta @ V).T
+        VR += 0.0  # -0.0 -> +0.0, so that copysign gives +1 exactly where VR >= 0
+        np.copysign(1.0, VR, out=VR)  # VR now holds B
+        return V.T @ VR
+
     def _project(self, X):
-        return (X - self.mean_) @ self.components_ @ self.rotation_
+        return affine_scores(X, self.mean_, self.components_ @ self.rotation_)
 
 
 class SpectralHashing(BaseBinaryEncoder):
@@ -155,17 +225,28 @@ class SpectralHashing(BaseBinaryEncoder):
         self.mins_ = Y.min(0) - eps
         self.maxs_ = Y.max(0) + eps
         ranges = self.maxs_ - self.mins_
-        cand = [
-            (((m / ranges[c]) ** 2), c, m) for c in range(n_pc) for m in range(1, self.n_bits + 1)
-        ]
-        cand.sort()
-        self.modes_ = np.array([(c, m) for _, c, m in cand[: self.n_bits]], dtype=int)
+        # every (component c, mode m) with its eigenvalue (m / range_c)^2; the n_bits smallest,
+        # ties by (c, m) as a sort of (value, c, m) tuples would break them
+        c, m = np.meshgrid(np.arange(n_pc), np.arange(1, self.n_bits + 1), indexing="ij")
+        c, m = c.ravel(), m.ravel()
+        value = (m / ranges[c]) ** 2
+        order = np.lexsort((m, c, value))[: self.n_bits]
+        self.modes_ = np.column_stack([c[order], m[order]]).astype(int)
 
     def _project(self, X):
-        Y = (X - self.mean_) @ self.components_
+        Y = affine_scores(X, self.mean_, self.components_)
         c, m = self.modes_[:, 0], self.modes_[:, 1]
         omega = m * np.pi / (self.maxs_[c] - self.mins_[c])
-        return np.sin(np.pi / 2 + omega * (Y[:, c] - self.mins_[c]))
+        with np.errstate(over="ignore", invalid="ignore"):
+            phase = np.pi / 2 + omega * (Y[:, c] - self.mins_[c])
+        if not np.all(np.isfinite(phase)):
+            row = int(np.argwhere(~np.isfinite(phase))[0, 0])
+            raise ValueError(
+                f"X row {row} lies too far outside the training data's bounding box for "
+                "spectral hashing's sinusoids to be evaluated (its principal coordinates "
+                "overflow); rescale X like the training data."
+            )
+        return np.sin(phase)
 
 
 class LinearSpectralHashing(BaseBinaryEncoder):
@@ -243,13 +324,12 @@ class LinearSpectralHashing(BaseBinaryEncoder):
         self._set_eigen(M)
 
     def _set_eigen(self, M):
-        w, U = np.linalg.eigh(0.5 * (M + M.T))
-        order = np.argsort(w)[::-1][: self.n_bits + 1]
-        self.eigenvalues_ = w[order]
-        self.projections_ = U[:, order[1:]]
+        w, U = top_eigh(M, self.n_bits + 1)
+        self.eigenvalues_ = w
+        self.projections_ = U[:, 1:]
 
     def _project(self, X):
-        return (X - self.offset_) @ self.projections_
+        return affine_scores(X, self.offset_, self.projections_)
 
 
 def _degree_normalised_gram(Z: np.ndarray, total: np.ndarray) -> np.ndarray:
