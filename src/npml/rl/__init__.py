@@ -29,7 +29,7 @@ from ._data import Transitions, collect_rollouts, returns_to_go
 from ._klstd import KernelLSTD, KernelRLSTD, batch_lstd
 from ._learner import PolicyGradientLearner
 from ._lqr import LinearQuadraticTask
-from ._lspi import LeastSquaresPolicyIteration
+from ._lspi import KernelBasedQIteration, LeastSquaresPolicyIteration
 from ._manifold import OnlineShortestPathGraph, ShortestPathGPRegressor
 from ._policies import LinearGaussianPolicy, RBFFeatures, RBFNetworkPolicy, SoftmaxPolicy
 from ._policy_gradient import GibbsExplorationPolicy, GPPolicyGradient
@@ -38,6 +38,7 @@ from ._proximity import proximity_graph
 __all__ = [
     "GPPolicyGradient",
     "GibbsExplorationPolicy",
+    "KernelBasedQIteration",
     "KernelLSTD",
     "KernelRLSTD",
     "LeastSquaresPolicyIteration",

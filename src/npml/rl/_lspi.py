@@ -6,6 +6,14 @@ one weight vector per action, evaluated by LSTD-Q on a batch of transitions
 the policy stops changing.  ``phi`` is any feature map: the shortest-path features of
 :class:`~npml.rl.OnlineShortestPathGraph`, or Euclidean RBF features on the same nodes — the
 comparison of Sugiyama et al.'s "geodesic Gaussian kernels" (2008) and of the report's §2.3.
+
+:class:`KernelBasedQIteration` is the stable alternative on the same features (Ormoneit &
+Sen's kernel-based RL, 2002, on a dictionary): each action's weight on feature ``j`` is the
+feature-weighted *average* of the sampled backups ``r + gamma max_a' Q(s', a')`` of the
+transitions that took that action.  With features that are non-negative and sum to one the
+backup is an averager, so the iteration is a ``gamma``-contraction in the max-norm and
+converges for any data (LSPI's least-squares projection has no such guarantee, and its
+greedy step oscillates on random-exploration data).
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ from ..utils._sklearn_compat import Interval
 from ._base import ParamsMixin
 from ._data import Transitions
 
-__all__ = ["LeastSquaresPolicyIteration"]
+__all__ = ["KernelBasedQIteration", "LeastSquaresPolicyIteration"]
 
 
 def _features(features, S) -> np.ndarray:
@@ -164,3 +172,124 @@ class LeastSquaresPolicyIteration(ParamsMixin):
     def sample(self, S, random_state=None) -> np.ndarray:
         """Greedy actions (so the learner can be passed to :func:`collect_rollouts`)."""
         return self.predict(S)
+
+
+class KernelBasedQIteration(ParamsMixin):
+    """Fitted Q-iteration with an averaging kernel over a feature dictionary.
+
+    ``Q(s, a) = sum_j phi_j(s) w_aj`` with ``phi`` normalised to sum to one, and
+
+        w_aj <- sum_{i: a_i = a} phi_j(s_i) y_i / sum_{i: a_i = a} phi_j(s_i),
+        y_i = r_i + gamma max_a' Q(s'_i, a')    (0 after a terminal transition),
+
+    iterated to its fixed point (a ``gamma``-contraction in the max-norm: every step is a
+    convex combination of backups).  A feature no transition of action ``a`` touches keeps
+    ``prior_value``.
+
+    Parameters
+    ----------
+    features : callable or object with ``transform``
+        ``phi(S) -> (n, n_features)``, non-negative (rows are normalised here).
+    actions : array-like of shape (n_actions, action_dim)
+        The action set; recorded actions are mapped to the nearest one.
+    discount : float, default=0.95
+    n_iter : int, default=1000
+        Most sweeps.
+    tol : float, default=1e-6
+        Stop when no weight moves by more than ``tol``.
+    prior_value : float, default=0.0
+        Starting value, and the weight of features no data reaches.
+
+    Attributes
+    ----------
+    weights_ : ndarray of shape (n_actions, n_features)
+    n_iter_ : int
+    coverage_ : ndarray of shape (n_actions, n_features)
+        Summed feature weight of the transitions behind each weight.
+    """
+
+    _parameter_constraints: ClassVar[dict] = {
+        "features": [callable],
+        "actions": ["array-like"],
+        "discount": [Interval(Real, 0, 1, closed="left")],
+        "n_iter": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="left")],
+        "prior_value": [Real],
+    }
+
+    def __init__(self, features, actions, *, discount=0.95, n_iter=1000, tol=1e-6, prior_value=0.0):
+        self.features = features
+        self.actions = actions
+        self.discount = discount
+        self.n_iter = n_iter
+        self.tol = tol
+        self.prior_value = prior_value
+
+    _validate_params = LeastSquaresPolicyIteration._validate_params
+
+    def _phi(self, S) -> np.ndarray:
+        F = _features(self.features, S)
+        if not np.all(np.isfinite(F)) or np.any(F < 0):
+            raise ValueError("features must be finite and non-negative.")
+        return F / np.maximum(F.sum(axis=1, keepdims=True), 1e-300)
+
+    def fit(self, data: Transitions):
+        """Iterate the averaged Bellman backup on a batch of transitions.
+
+        Parameters
+        ----------
+        data : Transitions
+            Continuous actions (mapped to the nearest of ``actions``).
+
+        Returns
+        -------
+        self
+        """
+        self._validate_params()
+        if not isinstance(data, Transitions) or data.discrete:
+            raise ValueError("data must be Transitions with continuous actions.")
+        acts = check_array_arg(self.actions, "actions", ndim=2)
+        if acts.shape[1] != data.n_actions:
+            raise ValueError(
+                f"actions have dimension {acts.shape[1]}; the data's actions {data.n_actions}."
+            )
+        k = acts.shape[0]
+        a_idx = np.argmin(np.square(data.actions[:, None, :] - acts[None]).sum(-1), axis=1)
+        F, Fn = self._phi(data.states), self._phi(data.next_states)
+        m = F.shape[1]
+        # per action a, M_a[j, i]: transition i's share of weight (a, j) (m x n in all)
+        sels = [np.flatnonzero(a_idx == a) for a in range(k)]
+        cover = np.stack([F[sel].sum(axis=0) for sel in sels])
+        seen = cover > 1e-12
+        Ms = [F[sel].T / np.maximum(c, 1e-300)[:, None] for sel, c in zip(sels, cover, strict=True)]
+        q0 = float(self.prior_value)
+        gamma = float(self.discount)
+        alive = ~data.terminated
+        W = np.full((k, m), q0)
+        for it in range(int(self.n_iter)):
+            v = (Fn @ W.T).max(axis=1)
+            y = data.rewards + gamma * np.where(alive, v, 0.0)
+            new = np.stack([M @ y[sel] for M, sel in zip(Ms, sels, strict=True)])
+            new = np.where(seen, new, q0)
+            delta = float(np.max(np.abs(new - W)))
+            W = new
+            self.n_iter_ = it + 1
+            if delta <= self.tol:
+                break
+        self._acts = acts
+        self.weights_ = W
+        self.coverage_ = cover
+        return self
+
+    def q_values(self, S) -> np.ndarray:
+        """``Q(s, a)`` for every action, shape (n, n_actions)."""
+        if not hasattr(self, "weights_"):
+            raise NotFittedError("call fit first.")
+        return self._phi(np.atleast_2d(S)) @ self.weights_.T
+
+    def value(self, S) -> np.ndarray:
+        """``max_a Q(s, a)``, shape (n,)."""
+        return self.q_values(S).max(axis=1)
+
+    predict = LeastSquaresPolicyIteration.predict
+    sample = LeastSquaresPolicyIteration.sample

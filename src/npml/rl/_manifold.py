@@ -368,6 +368,7 @@ class OnlineShortestPathGraph(ParamsMixin):
         self.n_nodes_ = m
         self.n_edges_ = len(self._edges)
         self._tree = cKDTree(self.nodes_)
+        self._connected = bool(np.isfinite(self.paths_).all())
         return self
 
     fit = partial_fit
@@ -386,6 +387,11 @@ class OnlineShortestPathGraph(ParamsMixin):
         wts = np.exp(-0.5 * (dist / self.epsilon) ** 2)
         wts[(dist > 2 * self.epsilon) & (np.arange(k) > 0)] = 0.0  # the nearest always counts
         P = self.paths_[idx]  # (n, k, m)
+        if self._connected:  # one component: no inf to mask (the common, fast case)
+            wn = wts / wts.sum(axis=1, keepdims=True)
+            out = np.einsum("nk,nkm->nm", wn, P)
+            out += (wn * self._edge(dist)).sum(axis=1)[:, None]
+            return out
         finite = np.isfinite(P)
         wsum = (wts[:, :, None] * finite).sum(1)
         num = (wts[:, :, None] * np.where(finite, P + self._edge(dist)[:, :, None], 0.0)).sum(1)
