@@ -20,6 +20,8 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 
+from ..utils import check_array_arg, check_option, check_scalar_arg
+
 __all__ = ["MazeEnv"]
 
 _WALLS = ((0.45, 0.0, 0.55, 0.75),)
@@ -54,15 +56,22 @@ class MazeEnv(gym.Env):
         start_position: Sequence[float] = (0.1, 0.1),
         action_noise: float = 0.0,
     ):
-        if start not in ("fixed", "uniform"):
-            raise ValueError(f"start must be 'fixed' or 'uniform'; got {start!r}.")
-        self.walls = np.asarray(walls, float).reshape(-1, 4)
-        self.goal = np.asarray(goal, float)
-        self.goal_radius = float(goal_radius)
-        self.step_size = float(step_size)
-        self.start = start
-        self.start_position = np.asarray(start_position, float)
-        self.action_noise = float(action_noise)
+        self.start = check_option(start, "start", ("fixed", "uniform"))
+        w = (
+            np.zeros((0, 4))
+            if len(walls) == 0
+            else check_array_arg(np.atleast_2d(walls), "walls", shape=(None, 4))
+        )
+        if np.any(w[:, 2] <= w[:, 0]) or np.any(w[:, 3] <= w[:, 1]):
+            raise ValueError("walls must be rectangles (x0, y0, x1, y1) with x1 > x0, y1 > y0.")
+        self.walls = w
+        self.goal = check_array_arg(goal, "goal", shape=(2,))
+        self.goal_radius = check_scalar_arg(goal_radius, "goal_radius", low=0.0, include_low=False)
+        self.step_size = check_scalar_arg(
+            step_size, "step_size", low=0.0, high=1.0, include_low=False
+        )
+        self.start_position = check_array_arg(start_position, "start_position", shape=(2,))
+        self.action_noise = check_scalar_arg(action_noise, "action_noise", low=0.0)
         self.observation_space = gym.spaces.Box(0.0, 1.0, (2,), np.float64)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
         self._p = self.start_position.copy()

@@ -26,6 +26,7 @@ MountainCar, and shortest-path values of a maze with a wall.  Experiments:
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
 import time
@@ -44,7 +45,31 @@ from ..rl import (
     Transitions,
     batch_lstd,
 )
-from ._registry import Comparison, Context, Result, Table, experiment
+from ._registry import Comparison, Context, Result, Table
+from ._registry import experiment as _register
+
+
+def experiment(section: str, key: str, *, title: str, reproduces: str):
+    """:func:`~npml.experiments._registry.experiment`, computing with one BLAS thread.
+
+    Every matrix here is small (dictionaries of a few hundred, GPs on a few thousand
+    points): extra BLAS threads only spin, and on a loaded machine they made the section
+    many times slower (measured: ``--jobs 1`` at a load of 6, 148 s wall against 20 s).
+    """
+    register = _register(section, key, title=title, reproduces=reproduces)
+
+    def wrap(compute):
+        @functools.wraps(compute)
+        def single_threaded(ctx: Context):
+            from threadpoolctl import threadpool_limits
+
+            with threadpool_limits(1):
+                return compute(ctx)
+
+        return register(single_threaded)
+
+    return wrap
+
 
 _GAIN = np.array([[-1.0, -1.5]])
 _ACTION_STD = 0.1
@@ -1205,12 +1230,13 @@ def _load(pattern: str) -> list[dict]:
 def pg_gym(ctx: Context) -> dict:
     from ..rl.tasks import TASKS, first_step_reaching
 
-    out: dict = {"sources": {}}
+    out: dict = {"sources": {}, "files": []}
     curves: dict = {}
     for label, pattern, key in (
         ("npml", "rl_learning*.json", "mean_return"),
         ("stable-baselines3", "rl_peers*.json", "episode_return"),
     ):
+        paths = sorted(_bench_dir().glob(pattern))
         recs = _load(pattern)
         if not recs:
             out["sources"][label] = None
@@ -1222,25 +1248,41 @@ def pg_gym(ctx: Context) -> dict:
             "versions": recs[0].get("versions", {}),
         }
         seen = set()
-        for run in (run for rec in recs for run in rec["runs"].values()):
-            ident = (run["task"], run["method"], run["seed"], run["budget"])
-            if ident in seen:  # the same run in two results files: count it once
-                continue
-            seen.add(ident)
-            window = 10 if key == "episode_return" else 1
-            hit = first_step_reaching(run["steps"], run[key], TASKS[run["task"]].solved_at, window)
-            method = run["method"]
-            if run["budget"] != TASKS[run["task"]].total_steps:
-                method = f"{method}, {run['budget'] // 1000}k steps"
-            curves.setdefault((run["task"], method), []).append(
+        for path, rec in zip(paths, recs, strict=False):
+            out["files"].append(
                 {
-                    "steps": run["steps"],
-                    "ret": run[key],
-                    "hit": hit,
-                    "budget": run["budget"],
                     "source": label,
+                    "file": path.name,
+                    "date": str(rec.get("date")),
+                    "command": str(rec.get("command")),
+                    "methods": sorted(
+                        {f"{r['method']} on {r['task']}" for r in rec["runs"].values()}
+                    ),
+                    "n_runs": len(rec["runs"]),
                 }
             )
+            for run in rec["runs"].values():
+                ident = (run["task"], run["method"], run["seed"], run["budget"])
+                if ident in seen:  # the same run in two results files: count it once
+                    continue
+                seen.add(ident)
+                window = 10 if key == "episode_return" else 1
+                hit = first_step_reaching(
+                    run["steps"], run[key], TASKS[run["task"]].solved_at, window
+                )
+                method = run["method"]
+                if run["budget"] != TASKS[run["task"]].total_steps:
+                    method = f"{method}, {run['budget'] // 1000}k steps"
+                curves.setdefault((run["task"], method), []).append(
+                    {
+                        "steps": run["steps"],
+                        "ret": run[key],
+                        "hit": hit,
+                        "budget": run["budget"],
+                        "source": label,
+                        "file": path.name,
+                    }
+                )
     out["runs"] = [{"task": t, "method": mth, "runs": v} for (t, mth), v in curves.items()]
     return out
 
@@ -1302,20 +1344,28 @@ def _(m: dict, ctx: Context) -> Result:
                 warnings.simplefilter("ignore", RuntimeWarning)
                 med = np.nanmedian(Y, 0)
                 lo, hi = np.nanpercentile(Y, 25, 0), np.nanpercentile(Y, 75, 0)
+                best = float(np.nanmax(med))
             ax.plot(grid, med, label=name)
             ax.fill_between(grid, lo, hi, alpha=0.12)
             hits = [r["hit"] for r in runs if r["hit"] is not None]
             final = [np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs]
+            if len(hits) * 2 > len(runs):  # the median run reached it
+                reach = f"{np.median(hits):,.0f}"
+            elif hits:
+                reach = f"{len(hits)} of {len(runs)} runs, by {max(hits):,.0f}"
+            else:
+                reach = f"not within {budget:,} steps"
             rows.append(
                 [
                     task,
                     entry["method"],
-                    runs[0]["source"],
+                    f"{runs[0]['source']} ({runs[0]['file']})",
                     len(runs),
                     budget,
                     f"{len(hits)}/{len(runs)}",
-                    float(np.median(hits)) if hits else None,
+                    reach,
                     float(np.median(final)),
+                    best,
                 ]
             )
         ax.axhline(TASKS[task].solved_at, color="k", ls="--", lw=0.8)
@@ -1331,8 +1381,8 @@ def _(m: dict, ctx: Context) -> Result:
             labels.append(f"{label}: measured by `{s['command']}` on {s['date']} ({s['machine']})")
     comps = []
     for task in tasks:
-        ours = [r for r in rows if r[0] == task and r[2] == "npml"]
-        peers = [r for r in rows if r[0] == task and r[2] != "npml"]
+        ours = [r for r in rows if r[0] == task and r[2].startswith("npml")]
+        peers = [r for r in rows if r[0] == task and not r[2].startswith("npml")]
         best_ours = max((r[7] for r in ours), default=float("nan"))
         best_peer = max((r[7] for r in peers), default=float("nan"))
         comps.append(
@@ -1347,12 +1397,15 @@ def _(m: dict, ctx: Context) -> Result:
                 "hyperparameters, other budgets); ours are training-episode returns.",
             )
         )
-        solved = [r for r in ours if r[6] is not None]
+        solved = [r for r in ours if not r[5].startswith("0/")]
         comps.append(
             Comparison.judged(
                 f"{task}: an npml method reaches the threshold {TASKS[task].solved_at:g}",
                 "§2: GP-based RL for real-life problems (no number given)",
-                ", ".join(f"{r[1]} {r[5]}" for r in ours),
+                "npml "
+                + ", ".join(f"{r[1]} {r[5]}" for r in ours)
+                + "; stable-baselines3 "
+                + (", ".join(f"{r[1]} {r[5]} (best {r[8]:.0f})" for r in peers) or "absent"),
                 bool(solved),
                 if_agrees="At least one npml method reaches the threshold within the budget.",
                 if_differs="No npml method reaches it within the budget (linear-in-RBF policies "
@@ -1372,17 +1425,38 @@ def _(m: dict, ctx: Context) -> Result:
                 [
                     "task",
                     "method",
-                    "source",
+                    "source (results file)",
                     "seeds",
                     "step budget",
                     "seeds reaching",
-                    "median steps to reach",
+                    "env steps to reach (median run)",
                     "median final return",
+                    "best median return",
                 ],
                 rows,
-                note="npml: mean return of each iteration's training episodes; "
-                "stable-baselines3: running mean of 10 training episodes. " + " ".join(labels),
-            )
+                note="Thresholds: -200 on Pendulum swing-up (from hanging down), 90 on "
+                "MountainCarContinuous, 475 on CartPole. npml: mean return of each "
+                "iteration's training episodes; stable-baselines3: running mean of 10 "
+                "training episodes (default hyperparameters). A task with no peer row had no "
+                "peer run in bench/results.",
+            ),
+            Table(
+                "Results files read (each measured by the command shown, on the date shown)",
+                ["source", "file", "date", "command", "runs", "methods"],
+                [
+                    [
+                        f["source"],
+                        f["file"],
+                        f["date"],
+                        f["command"],
+                        f["n_runs"],
+                        ", ".join(f["methods"]),
+                    ]
+                    for f in m.get("files", [])
+                ],
+                note="A results file with fewer runs than its command's --seeds holds the "
+                "runs that finished (the peers' runs take 3-45 minutes each on this machine).",
+            ),
         ],
         comparisons=comps,
     )

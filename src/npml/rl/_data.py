@@ -400,6 +400,7 @@ def _discrete(space) -> bool:
 
 def _collect_single(env, policy, n_episodes, n_steps, rng, reset_options, on_reset):
     discrete = _discrete(env.action_space)
+    n_act = int(np.prod(env.action_space.shape or (1,)))
     rec: dict[str, list] = {k: [] for k in ("s", "a", "r", "sn", "term", "trunc", "ep")}
     ep = 0
     total = 0
@@ -409,8 +410,13 @@ def _collect_single(env, policy, n_episodes, n_steps, rng, reset_options, on_res
             obs = on_reset(env, obs, rng)
         obs = np.asarray(obs, float).ravel()
         while True:
-            a = _act(policy, obs[None], rng)
-            a = a.reshape(-1)
+            a = _act(policy, obs[None], rng).reshape(-1)
+            if a.size != (1 if discrete else n_act) or not np.all(np.isfinite(a)):
+                raise ValueError(
+                    f"policy must return one finite action of {1 if discrete else n_act} "
+                    f"value(s) per state (the action space {env.action_space}); got "
+                    f"{np.array2string(a, threshold=6)}."
+                )
             act = int(a[0]) if discrete else a.astype(env.action_space.dtype or float)
             nxt, r, term, trunc, _ = env.step(act)
             nxt = np.asarray(nxt, float).ravel()

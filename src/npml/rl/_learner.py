@@ -26,6 +26,7 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.utils import check_random_state
 
+from ..utils import check_int_arg
 from ..utils._sklearn_compat import HasMethods, Interval, StrOptions
 from ._base import ParamsMixin
 from ._data import Transitions, collect_rollouts
@@ -155,6 +156,7 @@ class PolicyGradientLearner(ParamsMixin):
         self
         """
         self._validate_params()
+        total_steps = check_int_arg(total_steps, "total_steps", low=1)
         if self.exploration != "fixed" and not hasattr(self.policy, "mean_jacobian"):
             raise ValueError("GP-guided exploration needs a Gaussian policy.")
         rs = check_random_state(self.random_state)

@@ -32,9 +32,18 @@ from ._data import Transitions
 __all__ = ["KernelBasedQIteration", "LeastSquaresPolicyIteration"]
 
 
-def _features(features, S) -> np.ndarray:
+def _features(features, S, n_features: int | None = None) -> np.ndarray:
     f = features.transform if hasattr(features, "transform") else features
-    return np.asarray(f(S), float)
+    F = np.asarray(f(S), float)
+    if F.ndim != 2 or F.shape[0] != len(S) or (n_features is not None and F.shape[1] != n_features):
+        want = "n_features" if n_features is None else n_features
+        raise ValueError(
+            f"features must map {len(S)} states to an array of shape ({len(S)}, {want}); "
+            f"got shape {F.shape}."
+        )
+    if not np.all(np.isfinite(F)):
+        raise ValueError("features returned NaN or infinity; check the feature map.")
+    return F
 
 
 class LeastSquaresPolicyIteration(ParamsMixin):
@@ -163,7 +172,9 @@ class LeastSquaresPolicyIteration(ParamsMixin):
         """``Q(s, a)`` for every action, shape (n, n_actions)."""
         if not hasattr(self, "weights_"):
             raise NotFittedError("call fit first.")
-        return self.prior_value + _features(self.features, np.atleast_2d(S)) @ self.weights_.T
+        S = check_array_arg(np.atleast_2d(S), "S", ndim=2)
+        F = _features(self.features, S, self.weights_.shape[1])
+        return self.prior_value + F @ self.weights_.T
 
     def predict(self, S) -> np.ndarray:
         """Greedy actions, shape (n, action_dim)."""
@@ -227,10 +238,10 @@ class KernelBasedQIteration(ParamsMixin):
 
     _validate_params = LeastSquaresPolicyIteration._validate_params
 
-    def _phi(self, S) -> np.ndarray:
-        F = _features(self.features, S)
-        if not np.all(np.isfinite(F)) or np.any(F < 0):
-            raise ValueError("features must be finite and non-negative.")
+    def _phi(self, S, n_features: int | None = None) -> np.ndarray:
+        F = _features(self.features, S, n_features)
+        if np.any(F < 0):
+            raise ValueError("features must be non-negative (they are averaging weights).")
         return F / np.maximum(F.sum(axis=1, keepdims=True), 1e-300)
 
     def fit(self, data: Transitions):
@@ -285,7 +296,8 @@ class KernelBasedQIteration(ParamsMixin):
         """``Q(s, a)`` for every action, shape (n, n_actions)."""
         if not hasattr(self, "weights_"):
             raise NotFittedError("call fit first.")
-        return self._phi(np.atleast_2d(S)) @ self.weights_.T
+        S = check_array_arg(np.atleast_2d(S), "S", ndim=2)
+        return self._phi(S, self.weights_.shape[1]) @ self.weights_.T
 
     def value(self, S) -> np.ndarray:
         """``max_a Q(s, a)``, shape (n,)."""

@@ -309,6 +309,11 @@ class GPPolicyGradient(ParamsMixin):
         grad : ndarray of shape (n_params,)
         """
         self._validate_params()
+        if not (hasattr(policy, "log_prob_gradient") and hasattr(policy, "n_params")):
+            raise ValueError(
+                "policy must be an npml.rl policy (LinearGaussianPolicy, RBFNetworkPolicy, "
+                f"SoftmaxPolicy) with log_prob_gradient; got {type(policy).__name__}."
+            )
         data = self._data(data, A, R, episode_length)
         discrete = not hasattr(policy, "mean_jacobian")
         if discrete and (
