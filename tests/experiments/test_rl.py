@@ -1,7 +1,6 @@
 """The rl section of the report: each experiment's metrics on its quick setting."""
 
 import numpy as np
-import pytest
 
 from npml.experiments import run_experiment
 
@@ -101,15 +100,37 @@ def test_pg_gym_reads_the_benchmark_files(tmp_path, monkeypatch):
     assert m["sources"]["npml"]["date"] == "2026-01-01"
     assert m["runs"][0]["runs"][0]["hit"] == 600
     assert "2026-01-01" in result.summary
+    assert m["files"][0]["file"] == "rl_learning.json"
+    assert result.tables[0].rows[0][6] == "600"  # steps to reach -200
+    run["mean_return"] = [-1500.0, -900.0, -700.0]  # never reaches it: said so
+    (tmp_path / "rl_learning.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": {"a": run}})
+    )
+    m, result = _run("pg-gym")
+    assert result.tables[0].rows[0][6] == "not within 600 steps"
+    assert result.tables[1].rows[0][:4] == ["npml", "rl_learning.json", "d", "c"]
 
 
-@pytest.mark.parametrize("key", ["manifold-maze", "maze-online"])
-def test_maze_experiments(key):
-    m, result = _run(key)
-    if key == "manifold-maze":
-        assert len(m["rows"]) == 2 and all(r[1] < 0.5 for r in m["rows"])
-    else:
-        for rows in m["results"].values():
-            assert len(rows) == m["rounds"] * m["n_seeds"]
-            assert all(-1 <= r[4] <= 1 for r in rows)
+def test_manifold_maze():
+    m, result = _run("manifold-maze")
+    assert len(m["rows"]) == 2 and all(r[1] < 0.5 for r in m["rows"])
     assert result.comparisons
+
+
+def test_maze_online_solves_the_maze_with_the_graph_and_checks_the_oracle():
+    m, result = _run("maze-online")
+    # the task can show the effect: the exact value drives every start around the wall
+    assert m["oracle"]["exact optimal value"][0] == 1.0
+    for rows in m["results"].values():
+        assert len(rows) == m["rounds"] * m["n_seeds"]
+        assert all(-1 <= r[4] <= 1 for r in rows)
+        assert rows[-1][3] > rows[0][3] or rows[-1][2] > rows[0][2]  # the data grew
+    last = {k: v[-1] for k, v in m["results"].items()}
+    graph, eu_wide = (
+        last["graph, rule (2), temporal edges"],
+        last["Euclidean Gaussian, same nodes, scale 0.1"],
+    )
+    assert graph[8] >= 0.8  # look-ahead control on the learned graph value
+    assert eu_wide[8] <= 0.3  # the wide Euclidean kernel leaks value through the wall
+    assert graph[4] > 0.95  # the learned value follows the exact one
+    assert [c.agrees for c in result.comparisons] == [True, True]

@@ -26,7 +26,8 @@ report's 1/n factors cancel in ``w``.  Two one-pass learners keep ``C = A^{-1}``
   projection coefficients ``a(s) = K_D^{-1} k_D(s)`` on the dictionary, and LSTD runs on
   these features.  When a state joins, earlier transitions get coordinate 0 on it — exact up
   to their ALD residual (``<= ald_threshold``), since they were linearly dependent on the
-  older dictionary — so A is padded with a ridge entry and nothing else is approximated.
+  older dictionary — so A is padded with the ridge on the new coordinate: the ALD residuals
+  and that ridge are its only approximations.
 
 Both accept :class:`~npml.rl.Transitions` or arrays.  §2.5.1's Laplacian criterion
 ``mu(d_i) = sum_j A_ij (f(d_i) - f(d_j))^2`` on a k-nearest-neighbour or extended
