@@ -150,3 +150,34 @@ def test_kernel_based_q_iteration_is_exact_value_iteration_on_tabular_features()
     assert seen.sum() == 2 * (n - 1)
     np.testing.assert_allclose(again.weights_[seen], model.weights_[seen], atol=1e-8)
     assert np.all(again.weights_[~seen] == -50)
+
+
+def test_value_learners_follow_the_parameter_conventions(rng):
+    import pickle
+
+    from sklearn.base import clone
+
+    from npml.rl import (
+        KernelBasedQIteration,
+        LeastSquaresPolicyIteration,
+        OnlineShortestPathGraph,
+        Transitions,
+    )
+
+    S = rng.uniform(size=(300, 2))
+    A = rng.choice([-1.0, 1.0], size=(300, 1))
+    Sn = np.clip(S + 0.05 * np.c_[A, np.zeros(300)], 0, 1)
+    data = Transitions.from_arrays(S, A, -np.ones(300), Sn)
+    graph = OnlineShortestPathGraph(0.1, node_spacing=0.05, normalize=True).partial_fit(S)
+    for cls in (KernelBasedQIteration, LeastSquaresPolicyIteration):
+        model = cls(graph, [[-1.0], [1.0]], discount=0.9)
+        assert "discount=0.9" in repr(model)
+        twin = clone(model)
+        assert twin.get_params()["discount"] == 0.9 and not hasattr(twin, "weights_")
+        model.fit(data)
+        again = pickle.loads(pickle.dumps(model))
+        np.testing.assert_array_equal(again.q_values(S[:5]), model.q_values(S[:5]))
+        before = model.q_values(S[:5])
+        with pytest.raises(ValueError):  # a failed fit leaves the model as it was
+            model.set_params(discount=2.0).fit(data)
+        np.testing.assert_array_equal(model.q_values(S[:5]), before)

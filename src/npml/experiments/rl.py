@@ -20,7 +20,10 @@ MountainCar, and shortest-path values of a maze with a wall.  Experiments:
   the page's time budget: the page reads their results files, with date and command).
 * ``manifold-maze`` (§2.3, eqs. 5-6): the shortest-path GP against the Euclidean GP on a
   value function with a wall; ``maze-online``: the graph grown on line with temporal edges
-  and both new-point rules, used by least-squares policy iteration on ``npml/Maze-v0``.
+  and both new-point rules, its features inside kernel-based Q-iteration (and LSPI) on
+  ``npml/Maze-v0``, against Euclidean features and the exact optimal value.
+
+Every compute function runs with one BLAS thread (see :func:`experiment` below).
 """
 
 from __future__ import annotations
@@ -971,8 +974,21 @@ def _lq_learning(ctx: Context, methods: dict, seeds, n_iter: int):
             except ValueError:
                 J.append(float("nan"))
         curves.setdefault(name, []).append(J)
+    # the oracle row: the same Adam steps on the exact gradient (what the step size allows)
+    K = np.array([[-0.2, -0.2]])
+    m1, v1 = np.zeros_like(K), np.zeros_like(K)
+    J = [task.expected_return(K, horizon=H, action_std=std)]
+    for t in range(1, n_iter + 1):
+        g = task.expected_return_gradient(K, horizon=H, action_std=std)
+        m1, v1 = 0.9 * m1 + 0.1 * g, 0.999 * v1 + 0.001 * g**2
+        K = K + 0.05 * (m1 / (1 - 0.9**t)) / (np.sqrt(v1 / (1 - 0.999**t)) + 1e-8)
+        J.append(task.expected_return(K, horizon=H, action_std=std))
+    curves[_EXACT_GRADIENT] = [J] * len(seeds)
     J_opt = task.expected_return(task.optimal_gain(), horizon=H, action_std=std)
     return {k: np.array(v) for k, v in curves.items()}, float(J_opt)
+
+
+_EXACT_GRADIENT = "exact gradient (oracle), same Adam steps"
 
 
 @experiment(
@@ -1043,6 +1059,15 @@ def _(m: dict, ctx: Context) -> Result:
             max(gp, base) > mc,
             if_agrees="A GP-based estimate closes more of the gap than Monte-Carlo returns.",
             if_differs="Monte-Carlo returns learn as fast as the GP-based estimates here.",
+            note=(
+                "The exact gradient with the same Adam steps closes "
+                f"{100 * gap[_EXACT_GRADIENT]:.0f}%: "
+                "what the step size and iteration count allow; a method below 0% moved "
+                "away from the optimum (its gradient noise exceeds the signal at 10 "
+                "episodes per step)."
+                if _EXACT_GRADIENT in gap
+                else ""
+            ),
         ),
         Comparison.judged(
             "exploring where the GP is uncertain (eq. 1) helps",

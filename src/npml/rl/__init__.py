@@ -19,7 +19,9 @@ coordinates of the dictionary), :func:`batch_lstd`.
 
 Manifold kernels (§2.3): :class:`ShortestPathGPRegressor` (batch) and
 :class:`OnlineShortestPathGraph` (the ε-graph grown on line with temporal edges, both
-new-point rules of the report).
+new-point rules of the report); :class:`KernelBasedQIteration` (fitted Q-iteration with an
+averaging kernel: converges for any data) and :class:`LeastSquaresPolicyIteration` learn
+control on such features.
 
 Oracle: :class:`LinearQuadraticTask`, whose values, returns, action values and gradients
 are known in closed form.

@@ -129,7 +129,6 @@ class LeastSquaresPolicyIteration(ParamsMixin):
             raise ValueError(
                 f"actions have dimension {acts.shape[1]}; the data's actions {data.n_actions}."
             )
-        self._acts = acts
         k = acts.shape[0]
         a_idx = np.argmin(np.square(data.actions[:, None, :] - acts[None]).sum(-1), axis=1)
         Phi = _features(self.features, data.states)
@@ -161,11 +160,12 @@ class LeastSquaresPolicyIteration(ParamsMixin):
             A[np.diag_indices_from(A)] += self.regularization
             W = np.linalg.solve(A, b).reshape(k, m)
             new = np.argmax(Phi_n @ W.T, axis=1)
-            self.n_iter_ = it + 1
+            n_done = it + 1
             if np.array_equal(new, greedy) and it:
                 break
             greedy = new
-        self.weights_ = W
+        # fitted state only now: a failure above leaves the model as it was
+        self._acts, self.weights_, self.n_iter_ = acts, W, n_done
         return self
 
     def q_values(self, S) -> np.ndarray:
@@ -284,12 +284,12 @@ class KernelBasedQIteration(ParamsMixin):
             new = np.where(seen, new, q0)
             delta = float(np.max(np.abs(new - W)))
             W = new
-            self.n_iter_ = it + 1
+            n_done = it + 1
             if delta <= self.tol:
                 break
-        self._acts = acts
-        self.weights_ = W
-        self.coverage_ = cover
+        # fitted state only now: a failure above leaves the model as it was
+        self._acts, self.weights_, self.coverage_, self.n_iter_ = acts, W, cover, n_done
+        return self
         return self
 
     def q_values(self, S) -> np.ndarray:
