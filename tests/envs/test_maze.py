@@ -35,3 +35,23 @@ def test_optimal_value_is_the_shortest_path_around_the_wall():
         taken += 1
     assert m.at_goal(s[None])[0]
     assert abs(taken - (-m.optimal_value(left)[0])) <= 3
+
+
+def test_optimal_value_matches_breadth_first_search_on_the_true_dynamics(rng):
+    """Exact value iteration (BFS: unit costs, deterministic moves) on the env's own step."""
+    m = MazeEnv()
+    acts = np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1) if i or j], float)
+    for start in m.sample_free(6, rng):
+        key = lambda p: tuple(np.rint(p / 1e-9).astype(np.int64))  # noqa: E731
+        frontier, seen, steps = start[None], {key(start)}, 0
+        while not m.at_goal(frontier).any():
+            nxt = m.next_positions(np.repeat(frontier, 8, 0), np.tile(acts, (len(frontier), 1)))
+            new = []
+            for p in nxt:
+                if key(p) not in seen:
+                    seen.add(key(p))
+                    new.append(p)
+            frontier, steps = np.array(new), steps + 1
+            assert steps < 100
+        # the start's lattice can be off the goal's by up to one step of the oracle's grid
+        assert abs(steps + m.optimal_value(start[None])[0]) <= 1, (start, steps)
