@@ -1393,11 +1393,12 @@ def _(m: dict, ctx: Context) -> Result:
                     best,
                 ]
             )
-        ax.axhline(TASKS[task].solved_at, color="k", ls="--", lw=0.8)
+        ax.axhline(TASKS[task].solved_at, color="k", ls="--", lw=0.8, label="threshold")
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("return (median, quartiles)")
-        ax.legend(fontsize=6, loc="lower right")
+        # below the axes: the curves fill the whole plot area
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     labels = []
     for label, s in src.items():
         if s is None:
@@ -1826,9 +1827,9 @@ def _(m: dict, ctx: Context) -> Result:
         )
     for name, (succ, ratio) in m["oracle"].items():
         rows.append([f"(oracle) {name}", None, 1.0, 0.0, 0.0, None, succ, "", ratio, None])
-    axes[0].set_ylabel("correlation of max_a Q with the optimal V")
-    axes[1].set_ylabel("value RMSE near the wall")
-    axes[2].set_ylabel("look-ahead greedy success from behind the wall")
+    axes[0].set_ylabel("corr(max_a Q, optimal V)")
+    axes[1].set_ylabel("value RMSE near the wall (steps)")
+    axes[2].set_ylabel("look-ahead success (share of starts)")
     axes[1].set_yscale("log")
     for ax in axes:
         ax.set_xlabel("exploration steps so far")
