@@ -1011,7 +1011,7 @@ def pg_learning(ctx: Context) -> dict:
     if not ctx.quick:
         methods["GP action values, GP re-used (§2.1)"] = ("gp", True)
     seeds = range(2 if ctx.quick else 5)
-    n_iter = 4 if ctx.quick else 10
+    n_iter = 3 if ctx.quick else 10
     curves, J_opt = _lq_learning(ctx, methods, seeds, n_iter)
     return {
         "curves": curves,
