@@ -37,6 +37,15 @@ ENVIRONMENTS["npml/Maze-v0"] = ("npml.envs._maze:MazeEnv", 200)
 ENVIRONMENTS["npml/LinearQuadratic-v0"] = ("npml.envs._lq:LinearQuadraticEnv", 30)
 ENVIRONMENTS["npml/PendulumSwingUp-v0"] = ("npml.envs._swingup:PendulumSwingUpEnv", 200)
 
+# The simulated Barrett WAM (report §3; MuJoCo): 100 Hz steps (frame_skip 5 at 2 ms).
+ENVIRONMENTS.update(
+    {
+        "npml/WAMReach-v0": ("npml.envs._wam:WAMReachEnv", 300),
+        "npml/WAMTrack-v0": ("npml.envs._wam:WAMTrackEnv", 800),
+        "npml/WAMBallCircle-v0": ("npml.envs._wam:WAMBallCircleEnv", 2400),
+    }
+)
+
 
 def register_environments() -> None:
     """Register every environment of :data:`ENVIRONMENTS` with gymnasium (idempotent)."""
