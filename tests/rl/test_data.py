@@ -81,3 +81,22 @@ def test_step_budget_cuts_the_last_episode():
     assert len(t) == 250 and t.truncated[-1]
     with pytest.raises(ValueError, match="n_episodes or n_steps"):
         collect_rollouts("npml/Maze-v0", pol)
+
+
+def test_rollouts_from_the_simulated_wam():
+    """The robotics family's MuJoCo arm (npml/WAMReach-v0): 7 torques, 300-step episodes."""
+    pytest.importorskip("mujoco")
+    from npml.rl import KernelRLSTD
+
+    env = gym.make("npml/WAMReach-v0")
+
+    def act(S, rng):
+        return rng.uniform(-0.3, 0.3, size=(len(S), 7))
+
+    data = collect_rollouts(env, act, n_episodes=2, random_state=0)
+    assert data.n_states == 20 and data.n_actions == 7 and data.n_episodes == 2
+    assert list(data.episode_lengths) == [300, 300] and data.truncated.sum() == 2
+    inner = data.episode[1:] == data.episode[:-1]  # consecutive steps of one episode chain
+    np.testing.assert_array_equal(data.states[1:][inner], data.next_states[:-1][inner])
+    V = KernelRLSTD(discount=0.9, max_basis=50).fit(data)
+    assert np.all(np.isfinite(V.predict(data.states[:10])))
