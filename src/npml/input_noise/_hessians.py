@@ -22,6 +22,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from ..gaussian_process import predict_hessian
+from ..kernels import has_kernel_expansion
 from ..utils import check_array_arg, check_int_arg
 
 __all__ = [
@@ -104,8 +105,12 @@ def _variance(sd: np.ndarray) -> np.ndarray:
 
 
 def check_points(model, X, name: str = "X") -> np.ndarray:
-    """``X`` as a finite 2-D float array with the model's number of features."""
-    X = check_array_arg(X, name, ndim=2)
+    """``X`` as a finite 2-D float array with the model's number of features.
+
+    Entries above 1e150 in magnitude are refused: squared distances (and the Hessians'
+    products of differences) of such points overflow float64.
+    """
+    X = check_array_arg(X, name, ndim=2, max_abs=1e150)
     n_in = getattr(model, "n_features_in_", None)
     if n_in is not None and X.shape[1] != n_in:
         raise ValueError(f"{name} has {X.shape[1]} features, but the model was fitted with {n_in}.")
@@ -209,7 +214,6 @@ def check_hessian_support(model) -> None:
 
     Works on unfitted models, so a meta-estimator can refuse before a slow fit.
     """
-    from sklearn.gaussian_process import GaussianProcessRegressor
 
     if isinstance(model, Pipeline):
         *pre, (_, last) = model.steps
@@ -230,7 +234,7 @@ def check_hessian_support(model) -> None:
         check_hessian_support(model.regressor)
     elif isinstance(model, MLPRegressor):
         _check_mlp(model)
-    elif not (isinstance(model, GaussianProcessRegressor) or hasattr(model, "_kernel_expansion")):
+    elif not has_kernel_expansion(model):
         raise ValueError(
             f"cannot compute an exact input Hessian of {type(model).__name__}; supported: "
             "GaussianProcessRegressor, npml GP models, MLPRegressor (smooth activation), "

@@ -24,6 +24,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import HasMethods, Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ..kernels import has_kernel_expansion
 from ..utils import check_array_arg, check_option, check_scalar_arg
 from ._hessian_corrected import default_gp
 from ._hessians import check_input_noise, power_of_two_scale
@@ -96,9 +97,13 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
     scale = float(np.max(np.abs(V))) or 1.0
     V = V / scale
     if kind in ("linear", "quadratic"):
-        A = _design(lam, kind)
+        # lambda in units of an exact power of two: the same least-squares fit, without
+        # lambda**2 overflowing for lambdas or at of extreme scale
+        span = max(float(np.max(np.abs(lam))), abs(at))
+        unit = 2.0 ** np.ceil(np.log2(span)) if span > 0 else 1.0
+        A = _design(lam / unit, kind)
         coef, *_ = np.linalg.lstsq(A, V, rcond=None)
-        out = _design(np.array([at]), kind)[0] @ coef
+        out = _design(np.array([at / unit]), kind)[0] @ coef
     else:
         # rational: profile least squares over c
         best_err = np.full(V.shape[1], np.inf)
@@ -110,8 +115,13 @@ def extrapolate(lambdas, values, kind: str = "quadratic", at: float = -1.0) -> n
             better = err < best_err
             best_err[better] = err[better]
             out[better] = coef[0, better] + coef[1, better] / (c + at)
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):
         out = out * scale
+    if not np.all(np.isfinite(out)):
+        raise ValueError(
+            f"at={at!r} extrapolates the curves beyond the float64 range; evaluate closer to "
+            "the lambdas (at=-1 is the noise-free point) or rescale the values."
+        )
     return float(out[0]) if squeeze else out
 
 
@@ -268,6 +278,7 @@ default=0.0
         """
         self._validate_params()
         X, y = validate_data(self, X, y, y_numeric=True, multi_output=True)
+        y = check_array_arg(y, "y", ndim=(1, 2))  # scikit-learn passes string arrays through
         if y.ndim == 2 and y.shape[1] == 1:
             y = y[:, 0]
         target_scale = power_of_two_scale(y)
@@ -299,9 +310,7 @@ default=0.0
         self.target_scale_ = target_scale
         self.input_noise_cov_ = S
         final = _final_estimator(first)
-        self._probabilistic = isinstance(final, GaussianProcessRegressor) or hasattr(
-            final, "_kernel_expansion"
-        )
+        self._probabilistic = has_kernel_expansion(final)
         return self
 
     def predict_curves(self, X, return_std=False):

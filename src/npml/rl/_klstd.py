@@ -46,7 +46,7 @@ import numpy as np
 from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process.kernels import RBF, Kernel
 
-from ..gaussian_process._kernels import make_kernel_diag, make_kernel_vector
+from ..kernels import make_kernel_diag, make_kernel_vector
 from ..utils import check_array_arg, check_bool_array_arg, check_scalar_arg
 from ..utils._sklearn_compat import Interval, StrOptions
 from ._base import ParamsMixin

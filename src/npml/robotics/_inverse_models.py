@@ -43,6 +43,7 @@ from ..gaussian_process import (
     kernel_expansion,
     predict_gradient,
 )
+from ..utils import check_array_arg, check_same_length
 
 __all__ = ["ForwardModelIK", "JointKernelSupportIK", "StructuredOutputGPIK"]
 
@@ -71,6 +72,21 @@ def _atomic(model):
         model.__dict__.clear()
         model.__dict__.update(saved)
         raise
+
+
+def _vector(value, name: str) -> np.ndarray:
+    """One row as a flat float vector (a (1, d) row is accepted), with cheap checks only:
+    the control loop calls this once per tick."""
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers; got {value!r:.60}.") from None
+    if v.ndim > 2 or (v.ndim == 2 and v.shape[0] != 1):
+        raise ValueError(f"{name} must be one row of shape (d,) or (1, d); got {v.shape}.")
+    v = v.reshape(-1)
+    if v.size and float(np.max(np.abs(v))) > _MAX_ABS:  # NaN: callers check finiteness
+        raise ValueError(f"{name} has entries above {_MAX_ABS:.0e} in magnitude; rescale the data.")
+    return v
 
 
 def _scale(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -119,7 +135,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
             self._validate_params()
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True)
             _check_magnitude(X, "X")
-            _check_magnitude(y, "y")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
             self._y_1d = y.ndim == 1
             Q = y.reshape(y.shape[0], -1).astype(float)
             self.n_joints_ = Q.shape[1]
@@ -163,17 +179,22 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         -------
         E : ndarray of shape (n,)
         """
-        check_is_fitted(self)
-        X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         return np.array([self._energy_grad(x, v)[0] for x, v in zip(X, V, strict=True)])
 
-    def energy_gradient(self, X, Q) -> np.ndarray:
-        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+    def _check_pairs(self, X, Q) -> tuple[np.ndarray, np.ndarray]:
+        """Validated positions ``X`` (n, d) and postures ``Q`` (n, n_joints), row-paired."""
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
-        Q = np.asarray(Q, dtype=float).reshape(X.shape[0], self.n_joints_)
+        Q = check_array_arg(Q, "Q", shape=(None, self.n_joints_), max_abs=_MAX_ABS)
+        _check_magnitude(X, "X")
+        check_same_length(X=X, Q=Q)
+        return X, Q
+
+    def energy_gradient(self, X, Q) -> np.ndarray:
+        """Gradient of :meth:`energy` with respect to the joints, shape (n, n_joints)."""
+        X, Q = self._check_pairs(X, Q)
         V = (Q - self.q_mean_) / self.q_scale_
         G = np.array([self._energy_grad(x, v)[1] for x, v in zip(X, V, strict=True)])
         return G / self.q_scale_
@@ -196,6 +217,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             starts = self._nearest_postures(X)
@@ -221,6 +243,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
+        _check_magnitude(X, "X")
         start = self.q_start if q_start is None else q_start
         if start is None:
             start = self._nearest_postures(X[:1])[0]
@@ -250,8 +273,8 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         q : ndarray of shape (n_joints,)
         """
         check_is_fitted(self)
-        x = np.asarray(x, dtype=float).reshape(-1)
-        q = np.asarray(q_start, dtype=float).reshape(-1)
+        x = _vector(x, "x")
+        q = _vector(q_start, "q_start")
         if x.size != self.n_features_in_ or not np.all(np.isfinite(x)):
             raise ValueError(
                 f"x must hold {self.n_features_in_} finite task coordinates; got shape "
@@ -271,7 +294,7 @@ class _EnergyIK(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return self.Q_train_[np.argmin(d2, axis=1)]
 
     def _check_start(self, q_start) -> np.ndarray:
-        q = np.asarray(q_start, dtype=float).ravel()
+        q = _vector(q_start, "q_start")
         if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
             raise ValueError(
                 f"q_start must hold {self.n_joints_} finite joint angles; got {q_start!r}."
@@ -506,7 +529,7 @@ class ForwardModelIK(_EnergyIK):
                 self._validate_params()
             X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, reset=first)
             _check_magnitude(X, "X")
-            _check_magnitude(y, "y")
+            y = check_array_arg(y, "y", ndim=(1, 2), max_abs=_MAX_ABS)
             Q = y.reshape(y.shape[0], -1).astype(float)
             if first:
                 # a fixed scaling and offset (the first batch's) keep searches comparable
@@ -536,10 +559,11 @@ class ForwardModelIK(_EnergyIK):
         self._expansion = None
         self._rbf = None
         try:
-            expansion = kernel_expansion(self.forward_model_)
-            check_supported_kernel(expansion[0])
+            e = kernel_expansion(self.forward_model_)  # a npml.kernels.KernelExpansion
+            check_supported_kernel(e.kernel)
         except (TypeError, ValueError):
             return
+        expansion = (e.kernel, e.centres, e.weights, e.y_scale, e.y_offset, e.squeeze)
         self._expansion = expansion
         kernel, centres, w, scale, offset, _ = expansion
         rbf = _rbf_parameters(kernel)
@@ -565,7 +589,7 @@ class ForwardModelIK(_EnergyIK):
         J : ndarray of shape (n_task_dims, n_joints)
         """
         check_is_fitted(self)
-        q = np.asarray(q, dtype=float).reshape(-1)
+        q = _vector(q, "q")
         if q.size != self.n_joints_ or not np.all(np.isfinite(q)):
             raise ValueError(
                 f"q must hold {self.n_joints_} finite joint angles; got shape {np.shape(q)}."
