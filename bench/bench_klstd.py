@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 from sklearn.gaussian_process.kernels import RBF
 
-from _timing import median_time
 from npml.rl import KernelLSTD, KernelRLSTD, LinearQuadraticTask
+from timing_tools import median_time
 
 OUT = Path(__file__).parent / "results"
 #: Transitions timed for the (slow) update-and-solve peer.

@@ -34,7 +34,7 @@ from npml.gaussian_process import SparseOnlineGPRegressor
 
 OUT = Path(__file__).parent / "results"
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import median_time  # noqa: E402
+from timing_tools import median_time  # noqa: E402
 
 
 def _nlpd(y, mean, var):
