@@ -49,6 +49,7 @@ def test_cache_resumes_and_no_cache_or_new_seed_recomputes(fake):
     assert len(_runs(log, "zz-first")) == 1  # taken from the cache
     first1, first2 = rec1["sections"]["gp"]["zz-first"], rec2["sections"]["gp"]["zz-first"]
     assert first2["cached"] and not first1["cached"]
+    assert first1["cpu_seconds"] >= 0 and first2["cpu_seconds"] == first1["cpu_seconds"]
     assert first2["metrics"] == first1["metrics"]
     assert "taken from the cache" in (out / "index.html").read_text()
     reproduce(names, out=out, show_progress=False, use_cache=False)

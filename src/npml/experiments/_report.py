@@ -88,7 +88,7 @@ def _provenance(out: Outcome) -> str:
             f"taken from the cache: computed {html.escape(out.created)} in {out.seconds:.1f} s "
             "with the same code, settings and seed (<code>--no-cache</code> recomputes)"
         )
-    return f"computed in {out.seconds:.1f} s"
+    return f"computed in {out.seconds:.1f} s ({out.cpu_seconds:.1f} s of CPU)"
 
 
 def _experiment_html(exp: Experiment, out: Outcome, result: Result, figs: dict[str, str]) -> str:
@@ -288,6 +288,7 @@ def _render(exp: Experiment, out: Outcome, ctx: Context, folder: Path):
         **base,
         "summary": result.summary,
         "seconds": out.seconds,
+        "cpu_seconds": out.cpu_seconds,
         "cached": out.cached,
         "computed": out.created,
         "figures": list(figs.values()),

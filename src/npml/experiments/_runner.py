@@ -94,6 +94,7 @@ class Outcome:
     exp: Experiment
     metrics: Any = None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0  # CPU time of the computing process (all its threads)
     cached: bool = False
     created: str = ""
     error: str | None = None
@@ -127,12 +128,19 @@ class _Cache:
         entry = self._read(exp)
         return float(entry.get("seconds", 0.0)) if entry else 0.0
 
-    def put(self, exp: Experiment, print_: str, text: str, seconds: float, created: str) -> None:
+    def put(
+        self, exp: Experiment, print_: str, text: str, seconds: float, cpu: float, created: str
+    ) -> None:
         if self.root is None:
             return
         path = self._path(exp)
         path.parent.mkdir(parents=True, exist_ok=True)
-        entry = {"fingerprint": print_, "seconds": seconds, "created": created}
+        entry = {
+            "fingerprint": print_,
+            "seconds": seconds,
+            "cpu_seconds": cpu,
+            "created": created,
+        }
         tmp = path.with_suffix(".tmp")
         # The metrics text is already exact JSON; splice it in rather than re-encoding.
         body = json.dumps(entry)[:-1] + ', "metrics": ' + text + "}"
@@ -190,7 +198,10 @@ def _worker_init(counter, show_progress: bool, n_jobs: int) -> None:
 def _compute(
     name: str, module: str, quick: bool, seed: int, show_progress: bool, n_jobs: int, slot: int
 ):
-    """Compute one experiment; returns (metrics JSON text, seconds, error, traceback)."""
+    """Compute one experiment.
+
+    Returns (metrics JSON text, wall seconds, CPU seconds, error, traceback).
+    """
     importlib.import_module(module)  # registers experiments kept outside SECTION_MODULES
     exp = find_experiment(name)
     ctx = Context(
@@ -202,12 +213,14 @@ def _compute(
         progress_position=slot,
     )
     try:
+        cpu0 = time.process_time()
         metrics, seconds = exp.run_compute(ctx)
+        cpu = time.process_time() - cpu0
         if exp.renderer is None:  # legacy: compute returned a Result, which cannot be cached
-            return metrics, seconds, None, ""
-        return _codec.dumps(metrics), seconds, None, ""
+            return metrics, seconds, cpu, None, ""
+        return _codec.dumps(metrics), seconds, cpu, None, ""
     except Exception as exc:  # one broken experiment must not lose the others
-        return None, 0.0, f"{type(exc).__name__}: {exc}", traceback.format_exc()
+        return None, 0.0, 0.0, f"{type(exc).__name__}: {exc}", traceback.format_exc()
 
 
 def _compute_in_worker(name: str, module: str, quick: bool, seed: int):
@@ -245,19 +258,20 @@ def run_all(
             exp,
             cache.metrics_of(entry),
             float(entry["seconds"]),
+            float(entry.get("cpu_seconds", 0.0)),
             cached=True,
             created=str(entry.get("created", "")),
         )
     todo.sort(key=cache.previous_seconds, reverse=True)  # longest first balances workers
 
-    def finish(exp: Experiment, text, seconds, error, trace) -> Outcome:
+    def finish(exp: Experiment, text, seconds, cpu, error, trace) -> Outcome:
         created = time.strftime("%Y-%m-%d %H:%M")
         if error is not None:
             return Outcome(exp, error=error, trace=trace, created=created)
         if exp.renderer is None:
-            return Outcome(exp, text, seconds, created=created)
-        cache.put(exp, prints[exp.name], text, seconds, created)
-        return Outcome(exp, _codec.loads(text), seconds, created=created)
+            return Outcome(exp, text, seconds, cpu, created=created)
+        cache.put(exp, prints[exp.name], text, seconds, cpu, created)
+        return Outcome(exp, _codec.loads(text), seconds, cpu, created=created)
 
     workers = max(1, min(n_jobs, len(todo)))
     cores = available_cores()
@@ -290,7 +304,7 @@ def run_all(
                     try:
                         result = fut.result()
                     except Exception as exc:  # a worker died (e.g. a crash in C code)
-                        result = (None, 0.0, f"{type(exc).__name__}: {exc}", "")
+                        result = (None, 0.0, 0.0, f"{type(exc).__name__}: {exc}", "")
                     yield finish(exp, *result)
         except BaseException:
             for fut in running:
