@@ -220,11 +220,63 @@ def _rollouts():
 
 
 @functools.cache
-def _klstd():
-    from npml.rl import KernelLSTD
+def _transitions():
+    from npml.rl import Transitions
+
+    S, A, R, S_next = _lqr().rollouts(
+        GAIN, n_episodes=4, horizon=5, action_std=0.3, random_state=0
+    )
+    episode = np.repeat(np.arange(4), 5)
+    truncated = np.tile(np.arange(5) == 4, 4)
+    return Transitions(S, A, R, S_next, np.zeros(20, bool), truncated, episode)
+
+
+def _lq_env():
+    import gymnasium as gym
+
+    import npml.envs  # noqa: F401
+
+    return gym.make("npml/LinearQuadratic-v0", max_episode_steps=10)
+
+
+def _pg_learner():
+    from npml.rl import LinearGaussianPolicy, PolicyGradientLearner
+
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+    return PolicyGradientLearner(_lq_env(), policy, episodes_per_iter=2, random_state=0)
+
+
+@functools.cache
+def _klstd(cls_name: str = "KernelLSTD"):
+    import npml.rl as rl
 
     S, _, R = _rollouts()
-    return KernelLSTD(K.RBF(1.0), max_basis=10).fit(S[:-1], R[:-1], S[1:])
+    return getattr(rl, cls_name)(K.RBF(1.0), max_basis=10).fit(S[:-1], R[:-1], S[1:])
+
+
+@functools.cache
+def _ospg():
+    from npml.rl import OnlineShortestPathGraph
+
+    tr = _transitions()
+    # epsilon wide enough for one connected graph (finite path lengths everywhere)
+    return OnlineShortestPathGraph(5.0, node_spacing=0.1, length_scale=0.5).fit(
+        tr.states, tr.episode
+    )
+
+
+@functools.cache
+def _control(cls_name: str):
+    import npml.rl as rl
+
+    feats = rl.RBFFeatures(np.array([[0.0, 0.0], [1.0, 1.0], [-1.0, 0.5]]), 0.7)
+    return getattr(rl, cls_name)(feats, np.array([[-1.0], [0.0], [1.0]])).fit(_transitions())
+
+
+def _step(env, action):
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, _ = env.step(action)
+    return obs, float(reward)
 
 
 # ============================================================================ the table
@@ -431,6 +483,11 @@ def _specs() -> list[Spec]:
     )
 
     # ------------------------------------------------------------------ rl
+    # (the rl API of the merged rl branch: Transitions-based learners, gymnasium roll-outs)
+    tr = _transitions()
+    Sr, Ar, Rr = tr.states, tr.actions, tr.rewards
+    nt = len(tr)
+    lgp = rl.LinearGaussianPolicy(GAIN, 0.3)
     add(
         Spec(
             "rl.returns_to_go",
@@ -438,46 +495,281 @@ def _specs() -> list[Spec]:
             {"R": Arr(R), "episode_length": Int(5, low=1), "discount": Real(0.9, 0.0, 1.0)},
         )
     )
+    tr_args = {
+        "states": Arr(Sr, fixed_axes=(1,), rows=True),
+        "actions": Arr(Ar, ndim=(1, 2)),
+        "rewards": Arr(Rr),
+        "next_states": Arr(tr.next_states, fixed_axes=(1,)),
+        "terminated": Bools(tr.terminated),
+        "truncated": Bools(tr.truncated),
+        "episode": Arr(tr.episode, data=False, nan=False),
+    }
+    add(
+        Spec(
+            "rl.Transitions",
+            rl.Transitions,
+            tr_args,
+            call=lambda **kw: rl.Transitions(**kw).returns_to_go(0.9),
+        )
+    )
+    add(
+        Spec(
+            "rl.Transitions.episode_index",
+            rl.Transitions.episode_index,
+            {},
+            call=lambda: _transitions().episode_index(),
+        )
+    )
+    add(
+        Spec(
+            "rl.Transitions.select_episodes",
+            rl.Transitions.select_episodes,
+            {"which": Arr(np.array([0, 2]), data=False, nan=False, empty=False)},
+            call=lambda which: _transitions().select_episodes(which).rewards,
+        )
+    )
+    for meth in ("returns_to_go", "step_discounts", "episode_returns"):
+        add(
+            Spec(
+                f"rl.Transitions.{meth}",
+                getattr(rl.Transitions, meth),
+                {"discount": Real(0.9, 0.0, 1.0)},
+                call=lambda meth=meth, **kw: getattr(_transitions(), meth)(**kw),
+            )
+        )
+    add(
+        Spec(
+            "rl.collect_rollouts",
+            rl.collect_rollouts,
+            {
+                "env": Fixed(None, "a gymnasium environment"),
+                "policy": Fixed(lgp, "a policy object"),
+                "n_episodes": Int(2, low=1),
+                "n_steps": Fixed(None, "None or an int (one of n_episodes / n_steps)"),
+                "random_state": Fixed(0, "a seed"),
+                "reset_options": Fixed(None, "a dict"),
+                "on_reset": Fixed(None, "a callable"),
+            },
+            call=lambda env, **kw: rl.collect_rollouts(_lq_env(), **kw).rewards,
+        )
+    )
+    add(
+        Spec(
+            "rl.proximity_graph",
+            rl.proximity_graph,
+            {
+                "X": Arr(Sr[:8], fixed_axes=(), rows=False),
+                "kind": Opt("knn", ("knn", "esig")),
+                "n_neighbors": Int(3, low=1),
+            },
+        )
+    )
+    # ---- policies
+    feats = rl.RBFFeatures(np.array([[0.0, 0.0], [1.0, 1.0], [-1.0, 0.5]]), 0.7)
+    add(
+        Spec(
+            "rl.RBFFeatures",
+            rl.RBFFeatures,
+            {
+                "centers": Arr(np.array([[0.0, 0.0], [1.0, 1.0], [-1.0, 0.5]]), fixed_axes=(1,)),
+                "widths": Arr(np.array([0.7, 0.5]), ndim=(0, 1, 2)),
+                "bias": Fixed(True, "a flag"),
+                "normalize": Fixed(False, "a flag"),
+            },
+            call=lambda **kw: rl.RBFFeatures(**kw).transform(Sr[:4]),
+        )
+    )
+    for meth in ("transform", "__call__"):
+        add(
+            Spec(
+                f"rl.RBFFeatures.{meth}",
+                getattr(rl.RBFFeatures, meth),
+                {"S": Arr(Sr[:4], fixed_axes=(1,))},
+                call=lambda meth=meth, **kw: getattr(feats, meth)(**kw),
+            )
+        )
     add(
         Spec(
             "rl.LinearGaussianPolicy",
             rl.LinearGaussianPolicy,
-            {"gain": Arr(GAIN, fixed_axes=()), "std": Real(0.3, 0.0, include_low=False)},
-            call=lambda gain, std: rl.LinearGaussianPolicy(gain, std).log_prob_gradient(S, A),
+            {
+                "gain": Arr(GAIN, fixed_axes=()),
+                "std": Real(0.3, 0.0, include_low=False),
+                "features": Fixed(None, "None or a feature map"),
+            },
+            call=lambda **kw: rl.LinearGaussianPolicy(**kw).log_prob_gradient(Sr, Ar),
         )
     )
+    s_arg = {"S": Arr(Sr[:4], fixed_axes=(1,))}
+    for meth in ("phi", "mean", "mean_jacobian"):
+        add(
+            Spec(
+                f"rl.LinearGaussianPolicy.{meth}",
+                getattr(rl.LinearGaussianPolicy, meth),
+                s_arg,
+                call=lambda meth=meth, **kw: getattr(lgp, meth)(**kw),
+            )
+        )
+    std_arg = {"std": Fixed(None, "None or per-state stds (checked as an array below)")}
+    sa_args = {
+        "S": Arr(Sr, fixed_axes=(1,), rows=True),
+        "A": Arr(Ar, ndim=(1, 2), fixed_axes=(1,)),
+    } | std_arg
     add(
         Spec(
             "rl.LinearGaussianPolicy.log_prob_gradient",
             rl.LinearGaussianPolicy.log_prob_gradient,
-            {"S": Arr(S, fixed_axes=(1,), rows=True), "A": Arr(A, fixed_axes=(1,))},
-            call=lambda S, A: rl.LinearGaussianPolicy(GAIN, 0.3).log_prob_gradient(S, A),
+            sa_args,
+            call=lambda **kw: lgp.log_prob_gradient(**kw),
         )
     )
+    rbfp = rl.RBFNetworkPolicy(np.array([[0.0, 0.0], [1.0, 1.0]]), 0.8, std=0.3)
+    add(
+        Spec(
+            "rl.RBFNetworkPolicy",
+            rl.RBFNetworkPolicy,
+            {
+                "centers": Arr(np.array([[0.0, 0.0], [1.0, 1.0]]), fixed_axes=(1,)),
+                "widths": Real(0.8, 0.0, include_low=False),
+                "n_actions": Int(1, low=1),
+                "weights": Fixed(None, "None or an array (shape set by centers/n_actions)"),
+                "std": Real(0.3, 0.0, include_low=False),
+                "learn_centers": Fixed(True, "a flag"),
+                "learn_widths": Fixed(True, "a flag"),
+            },
+            call=lambda **kw: rl.RBFNetworkPolicy(**kw).log_prob_gradient(Sr, Ar),
+        )
+    )
+    for meth in ("mean", "mean_jacobian"):
+        add(
+            Spec(
+                f"rl.RBFNetworkPolicy.{meth}",
+                getattr(rl.RBFNetworkPolicy, meth),
+                s_arg,
+                call=lambda meth=meth, **kw: getattr(rbfp, meth)(**kw),
+            )
+        )
+    for owner, pol in (("LinearGaussianPolicy", lgp), ("RBFNetworkPolicy", rbfp)):
+        cls = getattr(rl, owner)
+        add(
+            Spec(
+                f"rl.{owner}.sample",
+                cls.sample,
+                s_arg | {"random_state": Fixed(0, "a seed")} | std_arg,
+                call=lambda pol=pol, **kw: pol.sample(**kw),
+            )
+        )
+        add(
+            Spec(
+                f"rl.{owner}.log_prob",
+                cls.log_prob,
+                sa_args,
+                call=lambda pol=pol, **kw: pol.log_prob(**kw),
+            )
+        )
+        if owner == "RBFNetworkPolicy":
+            add(
+                Spec(
+                    f"rl.{owner}.log_prob_gradient",
+                    cls.log_prob_gradient,
+                    sa_args,
+                    call=lambda pol=pol, **kw: pol.log_prob_gradient(**kw),
+                )
+            )
+        add(Spec(f"rl.{owner}.copy", cls.copy, {}, call=lambda pol=pol: pol.copy().theta))
+        add(
+            Spec(
+                f"rl.{owner}.with_theta",
+                cls.with_theta,
+                {"theta": Arr(pol.theta.copy(), fixed_axes=(0,))},
+                call=lambda pol=pol, **kw: pol.with_theta(**kw).mean(Sr[:3]),
+            )
+        )
+    smp = rl.SoftmaxPolicy(3, 2, temperature=1.0)
+    ad = np.array([0, 1, 2, 1])
+    add(
+        Spec(
+            "rl.SoftmaxPolicy",
+            rl.SoftmaxPolicy,
+            {
+                "n_actions": Int(3, low=1),
+                "n_features": Int(2, low=1),
+                "features": Fixed(None, "None or a feature map"),
+                "weights": Fixed(None, "None or an array (shape set by n_actions/n_features)"),
+                "temperature": Real(1.0, 0.0, include_low=False),
+            },
+            call=lambda **kw: rl.SoftmaxPolicy(**kw).probabilities(Sr[:4]),
+        )
+    )
+    for meth in ("phi", "probabilities", "mean"):
+        add(
+            Spec(
+                f"rl.SoftmaxPolicy.{meth}",
+                getattr(rl.SoftmaxPolicy, meth),
+                s_arg,
+                call=lambda meth=meth, **kw: getattr(smp, meth)(**kw),
+            )
+        )
+    add(
+        Spec(
+            "rl.SoftmaxPolicy.sample",
+            rl.SoftmaxPolicy.sample,
+            s_arg | {"random_state": Fixed(0, "a seed")},
+            call=lambda **kw: smp.sample(**kw),
+        )
+    )
+    for meth in ("log_prob", "log_prob_gradient"):
+        add(
+            Spec(
+                f"rl.SoftmaxPolicy.{meth}",
+                getattr(rl.SoftmaxPolicy, meth),
+                {
+                    "S": Arr(Sr[:4], fixed_axes=(1,), rows=True),
+                    # action indices: NaN / overflow do not apply, an index is refused below
+                    "A": Arr(ad, data=False, nan=False, numeric=False),
+                },
+                call=lambda meth=meth, **kw: getattr(smp, meth)(**kw),
+            )
+        )
+    add(Spec("rl.SoftmaxPolicy.copy", rl.SoftmaxPolicy.copy, {}, call=lambda: smp.copy().theta))
+    add(
+        Spec(
+            "rl.SoftmaxPolicy.with_theta",
+            rl.SoftmaxPolicy.with_theta,
+            {"theta": Arr(smp.theta.copy(), fixed_axes=(0,))},
+            call=lambda **kw: smp.with_theta(**kw).probabilities(Sr[:3]),
+        )
+    )
+    # ---- policy gradient
     pg_args = {
-        "estimator": Opt("mc", ("gp", "mc")),
+        "estimator": Opt("mc", ("gp", "mc", "all-action", "bq", "oracle")),
         "regressor": Fixed(None),
-        "discount": Real(0.9, 0.0, 1.0),
+        "discount": Real(0.9, 0.0, 1.0, include_high=False),
         "state_discount": Fixed(True, "a flag"),
-        "baseline": Opt("mean", ("mean", "gp")),
+        "baseline": Opt("mean", ("mean", "gp", "crossfit")),
+        "n_folds": Int(2, low=2),
         "reuse": Fixed(False, "a flag"),
+        "capacity": Int(50, low=1),
+        "bq_noise": Real(0.1, 0.0, include_low=False),
+        "q_function": Fixed(None, "None or a callable"),
+        "hyperparameters": Opt("first", ("first", "every")),
+        "random_state": Fixed(0, "a seed"),
     }
     add(
         Spec(
             "rl.GPPolicyGradient",
             rl.GPPolicyGradient,
             pg_args,
-            call=lambda **kw: rl.GPPolicyGradient(**kw).gradient(
-                rl.LinearGaussianPolicy(GAIN, 0.3), S, A, R, 5
-            ),
+            call=lambda **kw: rl.GPPolicyGradient(**kw).gradient(lgp, S, A, R, 5),
         )
     )
     grad_args = {
-        "policy": Fixed(rl.LinearGaussianPolicy(GAIN, 0.3), "a policy object"),
-        "S": Arr(S, fixed_axes=(1,), rows=True),
+        "policy": Fixed(lgp, "a policy object"),
+        "data": Arr(S, fixed_axes=(1,), rows=True),
         "A": Arr(A, ndim=(1, 2), fixed_axes=(1,)),  # one action: (n,) or (n, 1)
         "R": Arr(R),
         "episode_length": Int(5, low=1),
+        "std": Fixed(None, "None or per-state stds"),
     }
     for est in ("mc", "gp"):
         add(
@@ -485,27 +777,14 @@ def _specs() -> list[Spec]:
                 f"rl.GPPolicyGradient.gradient[{est}]",
                 rl.GPPolicyGradient.gradient,
                 grad_args,
-                call=lambda est=est, **kw: rl.GPPolicyGradient(est).gradient(**kw),
+                call=lambda est=est, **kw: rl.GPPolicyGradient(est, capacity=50).gradient(**kw),
             )
         )
-    add(
-        Spec(
-            "rl.GPPolicyGradient.action_values",
-            rl.GPPolicyGradient.action_values,
-            {
-                "S": Arr(S, fixed_axes=(1,), rows=True),
-                "A": Arr(A, fixed_axes=(1,)),
-                "G": Arr(R),
-                "policy": Fixed(None),
-            },
-            call=lambda **kw: rl.GPPolicyGradient("gp").action_values(**kw),
-        )
-    )
 
-    def _explore(S, A, scale):
-        est = rl.GPPolicyGradient("gp")
-        est.action_values(_rollouts()[0], _rollouts()[1], _rollouts()[2])
-        return est.exploration_std(S, A, scale)
+    def _fitted_pg():
+        est = rl.GPPolicyGradient("gp", capacity=50)
+        est.gradient(lgp, S, A, R, 5)
+        return est
 
     add(
         Spec(
@@ -515,8 +794,42 @@ def _specs() -> list[Spec]:
                 "S": Arr(S[:5], fixed_axes=(1,), rows=True),
                 "A": Arr(A[:5], fixed_axes=(1,)),
                 "scale": Real(1.0, 0.0, include_low=False),
+                "policy": Fixed(None, "None or a policy object"),
             },
-            call=_explore,
+            call=lambda **kw: _fitted_pg().exploration_std(**kw),
+        )
+    )
+    add(
+        Spec(
+            "rl.GPPolicyGradient.q_function_",
+            rl.GPPolicyGradient.q_function_,
+            {"policy": Fixed(lgp, "a policy object")},
+            call=lambda policy: _fitted_pg().q_function_(policy)(S[:3], A[:3]),
+        )
+    )
+    add(
+        Spec(
+            "rl.GPPolicyGradient.default_regressor",
+            rl.GPPolicyGradient.default_regressor,
+            {"n_states": Int(2, low=1), "n_actions": Int(1, low=1)},
+            call=lambda **kw: rl.GPPolicyGradient().default_regressor(**kw).capacity,
+        )
+    )
+    add(
+        Spec(
+            "rl.ParamsMixin.get_params",
+            rl.GPPolicyGradient.get_params,
+            {"deep": Fixed(True, "a flag")},
+            call=lambda **kw: len(rl.GPPolicyGradient().get_params(**kw)),
+        )
+    )
+    add(
+        Spec(
+            "rl.ParamsMixin.set_params",
+            rl.GPPolicyGradient.set_params,
+            # the values are checked by each class's own case (validated when used)
+            {"**params": Fixed({"discount": 0.5}, "parameter values")},
+            call=lambda **kw: rl.GPPolicyGradient().set_params(**kw["**params"]).discount,
         )
     )
 
@@ -525,11 +838,12 @@ def _specs() -> list[Spec]:
 
     gibbs = {
         "q_model": Fixed(q_model, "a callable"),
-        "gain": Arr(GAIN, fixed_axes=(0,)),
+        "controller": Fixed(lgp, "a policy object"),
         "beta": Real(1.0, 0.0, include_low=False),
         "sigma_e": Real(0.3, 0.0, include_low=False),
         "n_candidates": Int(11, low=1, huge=10**6),
         "width": Real(3.0, 0.0, include_low=False),
+        "normalize": Fixed(False, "a flag"),
     }
     add(
         Spec(
@@ -547,53 +861,101 @@ def _specs() -> list[Spec]:
                 {"S": Arr(S[:3], fixed_axes=(1,))}
                 | ({"random_state": Fixed(0, "a seed")} if meth == "sample" else {}),
                 call=lambda meth=meth, **kw: getattr(
-                    rl.GibbsExplorationPolicy(q_model, GAIN, n_candidates=11), meth
+                    rl.GibbsExplorationPolicy(q_model, lgp, n_candidates=11), meth
                 )(**kw),
             )
         )
-    klstd_args = {
-        "kernel": kern,
-        "discount": Real(0.9, 0.0, 1.0),
-        "ald_threshold": Real(0.01, 0.0),
-        "max_basis": Int(10, low=1, huge=10**6),
-        "basis": Fixed(None),
-        "regularization": Real(1e-6, 0.0),
-        "replacement": Fixed(None, "None or 'laplacian'"),
-        "graph_neighbors": Int(5, low=1),
-    }
+    # ---- learner
     add(
         Spec(
-            "rl.KernelLSTD",
-            rl.KernelLSTD,
-            klstd_args,
-            call=lambda **kw: rl.KernelLSTD(**kw).fit(S[:-1], R[:-1], S[1:]).predict(S[:3]),
+            "rl.PolicyGradientLearner",
+            rl.PolicyGradientLearner,
+            {
+                "env": Fixed(None, "a gymnasium environment"),
+                "policy": Fixed(lgp, "a policy object"),
+                "estimator": Fixed(None, "None or a gradient estimator"),
+                "exploration": Opt("fixed", ("fixed", "gp-variance", "gibbs")),
+                "exploration_scale": Real(1.0, 0.0, include_low=False),
+                "min_std": Real(0.05, 0.0, include_low=False),
+                "max_std": Real(2.0, 0.0, include_low=False),
+                "gibbs_beta": Real(5.0, 0.0),
+                "episodes_per_iter": Int(2, low=1),
+                "learning_rate": Real(0.05, 0.0, include_low=False),
+                "reset_hook": Fixed(None, "None or a callable"),
+                "random_state": Fixed(0, "a seed"),
+            },
+            call=lambda env, **kw: rl.PolicyGradientLearner(_lq_env(), **kw).learn(60).policy_.theta,
         )
     )
-    trans = {
-        "S": Arr(S[:-1], fixed_axes=(1,), rows=True),
-        "R": Arr(R[:-1]),
-        "S_next": Arr(S[1:], fixed_axes=(1,)),
-        "terminal": Bools(np.zeros(n - 1, bool)),
-    }
-    for meth in ("fit", "partial_fit"):
+    add(
+        Spec(
+            "rl.PolicyGradientLearner.learn",
+            rl.PolicyGradientLearner.learn,
+            {"total_steps": Int(60, low=1)},
+            call=lambda **kw: _pg_learner().learn(**kw).policy_.theta,
+        )
+    )
+    add(
+        Spec(
+            "rl.PolicyGradientLearner.evaluate",
+            rl.PolicyGradientLearner.evaluate,
+            {
+                "n_episodes": Int(2, low=1),
+                "random_state": Fixed(0, "a seed"),
+                "deterministic": Fixed(True, "a flag"),
+            },
+            call=lambda **kw: _pg_learner().learn(20).evaluate(**kw),
+        )
+    )
+    # ---- value learning
+    for cls_name in ("KernelLSTD", "KernelRLSTD"):
+        cls = getattr(rl, cls_name)
+        klstd_args = {
+            "kernel": kern,
+            "discount": Real(0.9, 0.0, 1.0, include_high=False),
+            "ald_threshold": Real(0.01, 0.0),
+            "max_basis": Int(10, low=1, huge=10**6),
+            "basis": Fixed(None, "None or an array of basis states"),
+            "regularization": Real(1e-3, 0.0, include_low=False),
+            "admission": Opt("ald", ("ald", "laplacian")),
+            "replacement": Fixed(None, "None or 'laplacian'"),
+            "graph": Opt("knn", ("knn", "esig")),
+            "graph_neighbors": Int(5, low=1),
+            "admission_quantile": Real(0.25, 0.0, 1.0),
+        }
         add(
             Spec(
-                f"rl.KernelLSTD.{meth}",
-                getattr(rl.KernelLSTD, meth),
-                trans,
-                call=lambda meth=meth, **kw: getattr(rl.KernelLSTD(K.RBF(1.0), max_basis=10), meth)(
-                    **kw
-                ).predict(S[:3]),
+                f"rl.{cls_name}",
+                cls,
+                klstd_args,
+                call=lambda cls=cls, **kw: cls(**kw).fit(S[:-1], R[:-1], S[1:]).predict(S[:3]),
             )
         )
-    add(
-        Spec(
-            "rl.KernelLSTD.predict",
-            rl.KernelLSTD.predict,
-            {"S": Arr(S[:3], fixed_axes=(1,))},
-            call=lambda S: _klstd().predict(S),
+        trans = {
+            "S": Arr(S[:-1], fixed_axes=(1,), rows=True),
+            "R": Arr(R[:-1]),
+            "S_next": Arr(S[1:], fixed_axes=(1,)),
+            "terminal": Bools(np.zeros(n - 1, bool)),
+        }
+        for meth in ("fit", "partial_fit"):
+            add(
+                Spec(
+                    f"rl.{cls_name}.{meth}",
+                    getattr(cls, meth),
+                    trans,
+                    call=lambda cls=cls, meth=meth, **kw: getattr(
+                        cls(K.RBF(1.0), max_basis=10), meth
+                    )(**kw).predict(S[:3]),
+                )
+            )
+        add(
+            Spec(
+                f"rl.{cls_name}.predict",
+                cls.predict,
+                {"S": Arr(S[:3], fixed_axes=(1,))},
+                call=lambda cls_name=cls_name, **kw: _klstd(cls_name).predict(**kw),
+            )
         )
-    )
     add(
         Spec(
             "rl.batch_lstd",
@@ -610,6 +972,93 @@ def _specs() -> list[Spec]:
             },
         )
     )
+    # ---- manifold kernels and control on them
+    add(
+        Spec(
+            "rl.OnlineShortestPathGraph",
+            rl.OnlineShortestPathGraph,
+            {
+                "epsilon": Real(0.8, 0.0, include_low=False),
+                "node_spacing": Real(0.1, 0.0),
+                "length_scale": Real(0.5, 0.0, include_low=False),
+                "edge_weight": Opt("distance", ("distance", "squared")),
+                "temporal_edges": Fixed(True, "a flag"),
+                "rule": Opt("nearest", ("nearest", "kernel")),
+                "max_nodes": Int(200, low=1, huge=10**9),
+                "normalize": Fixed(False, "a flag"),
+            },
+            call=lambda **kw: rl.OnlineShortestPathGraph(**kw).fit(Sr).transform(Sr[:3]),
+        )
+    )
+    ep_args = {
+        "S": Arr(Sr, fixed_axes=(1,), rows=True),
+        "episode": Arr(tr.episode, data=False, nan=False),
+    }
+    for meth in ("fit", "partial_fit"):
+        add(
+            Spec(
+                f"rl.OnlineShortestPathGraph.{meth}",
+                getattr(rl.OnlineShortestPathGraph, meth),
+                ep_args,
+                call=lambda meth=meth, **kw: getattr(
+                    rl.OnlineShortestPathGraph(0.8, node_spacing=0.1, length_scale=0.5), meth
+                )(**kw).transform(Sr[:3]),
+            )
+        )
+    for meth in ("path_lengths", "transform"):
+        add(
+            Spec(
+                f"rl.OnlineShortestPathGraph.{meth}",
+                getattr(rl.OnlineShortestPathGraph, meth),
+                {"X": Arr(Sr[:3], fixed_axes=(1,))},
+                call=lambda meth=meth, **kw: getattr(_ospg(), meth)(**kw),
+            )
+        )
+    acts = np.array([[-1.0], [0.0], [1.0]])
+    for cls_name in ("KernelBasedQIteration", "LeastSquaresPolicyIteration"):
+        cls = getattr(rl, cls_name)
+        args = {
+            "features": Fixed(feats, "a feature map"),
+            "actions": Arr(acts, ndim=(1, 2), fixed_axes=(1,)),
+            "discount": Real(0.9, 0.0, 1.0, include_high=False),
+            "n_iter": Int(20, low=1),
+            "prior_value": Real(0.0),
+        }
+        if cls_name == "KernelBasedQIteration":
+            args |= {"tol": Real(1e-6, 0.0)}
+        else:
+            args |= {"regularization": Real(1e-3, 0.0, include_low=False)}
+        add(
+            Spec(
+                f"rl.{cls_name}",
+                cls,
+                args,
+                call=lambda cls=cls, **kw: cls(**kw).fit(_transitions()).q_values(Sr[:3]),
+            )
+        )
+        add(
+            Spec(
+                f"rl.{cls_name}.fit",
+                cls.fit,
+                {"data": Fixed(tr, "a Transitions (checked by its own case)")},
+                call=lambda cls=cls, **kw: cls(feats, acts).fit(**kw).q_values(Sr[:3]),
+            )
+        )
+        meths = ["q_values", "predict", "sample"] + (
+            ["value"] if cls_name == "KernelBasedQIteration" else []
+        )
+        for meth in meths:
+            add(
+                Spec(
+                    f"rl.{cls_name}.{meth}",
+                    getattr(cls, meth),
+                    s_arg | ({"random_state": Fixed(0, "a seed")} if meth == "sample" else {}),
+                    call=lambda cls_name=cls_name, meth=meth, **kw: getattr(
+                        _control(cls_name), meth
+                    )(**kw),
+                )
+            )
+    # ---- the closed-form oracle
     lqr_args = {
         "A": Arr(np.eye(2), fixed_axes=(0, 1)),
         "B": Arr(np.ones((2, 1)), fixed_axes=(0,)),
@@ -617,6 +1066,7 @@ def _specs() -> list[Spec]:
         "R": Arr(np.eye(1)),
         "noise_std": Real(0.01, 0.0),
         "discount": Real(0.9, 0.0, 1.0, include_high=False),
+        "reward_noise_std": Real(0.0, 0.0),
     }
     add(
         Spec(
@@ -640,6 +1090,29 @@ def _specs() -> list[Spec]:
             lq.value_matrix,
             {"K": gain_arr, "action_std": Real(0.3, 0.0)},
             call=lambda **kw: _lqr().value_matrix(**kw),
+        )
+    )
+    add(
+        Spec(
+            "rl.LinearQuadraticTask.finite_horizon_values",
+            lq.finite_horizon_values,
+            {"K": gain_arr, "horizon": Int(5, low=1), "action_std": Real(0.3, 0.0)},
+            call=lambda **kw: _lqr().finite_horizon_values(**kw),
+        )
+    )
+    add(
+        Spec(
+            "rl.LinearQuadraticTask.action_value",
+            lq.action_value,
+            {
+                "S": Arr(S[:4], fixed_axes=(1,), rows=True),
+                "A": Arr(A[:4], fixed_axes=(1,)),
+                "steps": Arr(np.array([0, 1, 2, 3]), data=False, nan=False),
+                "K": gain_arr,
+                "horizon": Int(5, low=1),
+                "action_std": Real(0.3, 0.0),
+            },
+            call=lambda **kw: _lqr().action_value(**kw),
         )
     )
     add(
@@ -1297,6 +1770,103 @@ def _specs() -> list[Spec]:
 
     # ------------------------------------------------------------------ envs
     add(Spec("envs.register_environments", envs.register_environments, {}))
+    # rl environments (report §2)
+    maze_args = {
+        "walls": Arr(np.array([[0.45, 0.0, 0.55, 0.75]]), fixed_axes=(1,), data=False, empty=False),
+        "goal": Arr(np.array([0.9, 0.1]), fixed_axes=(0,), data=False),
+        "goal_radius": Real(0.1, 0.0, include_low=False),
+        "step_size": Real(0.05, 0.0, include_low=False),
+        "start": Opt("fixed", ("fixed", "uniform")),
+        "start_position": Arr(np.array([0.1, 0.1]), fixed_axes=(0,), data=False),
+        "action_noise": Real(0.0, 0.0),
+    }
+    add(
+        Spec(
+            "envs.MazeEnv",
+            envs.MazeEnv,
+            maze_args,
+            call=lambda **kw: _step(envs.MazeEnv(**kw), np.array([1.0, 0.0])),
+        )
+    )
+    P = np.array([[0.1, 0.1], [0.5, 0.9], [0.8, 0.2]])
+    for meth in ("in_wall", "at_goal", "geodesic_distance", "optimal_value"):
+        args = {"P": Arr(P, fixed_axes=(1,))}
+        if meth == "geodesic_distance":
+            args |= {"grid": Int(41, low=2, huge=10**6)}
+        if meth == "optimal_value":
+            args |= {"discount": Real(0.95, 0.0, 1.0)}
+        add(
+            Spec(
+                f"envs.MazeEnv.{meth}",
+                getattr(envs.MazeEnv, meth),
+                args,
+                call=lambda meth=meth, **kw: getattr(envs.MazeEnv(), meth)(**kw),
+            )
+        )
+    add(
+        Spec(
+            "envs.MazeEnv.next_positions",
+            envs.MazeEnv.next_positions,
+            {"P": Arr(P, fixed_axes=(1,), rows=True), "A": Arr(P - 0.5, fixed_axes=(1,))},
+            call=lambda **kw: envs.MazeEnv().next_positions(**kw),
+        )
+    )
+    add(
+        Spec(
+            "envs.MazeEnv.sample_free",
+            envs.MazeEnv.sample_free,
+            {"n": Int(5, low=1, huge=10**9), "rng": Fixed(np.random.default_rng(0), "a Generator")},
+            call=lambda **kw: envs.MazeEnv().sample_free(**kw),
+        )
+    )
+    env_actions = {
+        "MazeEnv": np.array([1.0, 0.0]),
+        "LinearQuadraticEnv": np.array([0.2]),
+        "PendulumSwingUpEnv": np.array([0.5]),
+    }
+    for cls_name, act in env_actions.items():
+        cls = getattr(envs, cls_name)
+        add(
+            Spec(
+                f"envs.{cls_name}.reset",
+                cls.reset,
+                {"seed": Fixed(0, "a seed"), "options": Fixed(None, "None or a dict")},
+                call=lambda cls=cls, **kw: cls().reset(**kw)[0],
+            )
+        )
+        if cls_name != "PendulumSwingUpEnv":  # its step is gymnasium's Pendulum's
+            add(
+                Spec(
+                    f"envs.{cls_name}.step",
+                    cls.step,
+                    {"action": Arr(act, fixed_axes=(0,), data=False)},
+                    call=lambda cls=cls, **kw: _step(cls(), **kw),
+                )
+            )
+    add(
+        Spec(
+            "envs.LinearQuadraticEnv",
+            envs.LinearQuadraticEnv,
+            {
+                "task": Fixed(None, "None or a LinearQuadraticTask"),
+                "start_std": Real(1.0, 0.0),
+                "action_bound": Real(10.0, 0.0, include_low=False),
+            },
+            call=lambda **kw: _step(envs.LinearQuadraticEnv(**kw), np.array([0.2])),
+        )
+    )
+    add(
+        Spec(
+            "envs.PendulumSwingUpEnv",
+            envs.PendulumSwingUpEnv,
+            {
+                "render_mode": Fixed(None, "gymnasium's render mode"),
+                "g": Real(10.0, 0.0, include_low=False),
+                "jitter": Real(0.05, 0.0),
+            },
+            call=lambda **kw: _step(envs.PendulumSwingUpEnv(**kw), np.array([0.5])),
+        )
+    )
 
     # ------------------------------------------------------------------ input_noise
     add(
