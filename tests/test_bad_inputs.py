@@ -223,9 +223,7 @@ def _rollouts():
 def _transitions():
     from npml.rl import Transitions
 
-    S, A, R, S_next = _lqr().rollouts(
-        GAIN, n_episodes=4, horizon=5, action_std=0.3, random_state=0
-    )
+    S, A, R, S_next = _lqr().rollouts(GAIN, n_episodes=4, horizon=5, action_std=0.3, random_state=0)
     episode = np.repeat(np.arange(4), 5)
     truncated = np.tile(np.arange(5) == 4, 4)
     return Transitions(S, A, R, S_next, np.zeros(20, bool), truncated, episode)
@@ -884,7 +882,9 @@ def _specs() -> list[Spec]:
                 "reset_hook": Fixed(None, "None or a callable"),
                 "random_state": Fixed(0, "a seed"),
             },
-            call=lambda env, **kw: rl.PolicyGradientLearner(_lq_env(), **kw).learn(60).policy_.theta,
+            call=lambda env, **kw: (
+                rl.PolicyGradientLearner(_lq_env(), **kw).learn(60).policy_.theta
+            ),
         )
     )
     add(
@@ -1772,7 +1772,14 @@ def _specs() -> list[Spec]:
     add(Spec("envs.register_environments", envs.register_environments, {}))
     # rl environments (report §2)
     maze_args = {
-        "walls": Arr(np.array([[0.45, 0.0, 0.55, 0.75]]), fixed_axes=(1,), data=False, empty=False),
+        # one rectangle may be given as a flat (4,) row; no walls at all is a valid maze
+        "walls": Arr(
+            np.array([[0.45, 0.0, 0.55, 0.75]]),
+            ndim=(1, 2),
+            fixed_axes=(1,),
+            data=False,
+            empty=False,
+        ),
         "goal": Arr(np.array([0.9, 0.1]), fixed_axes=(0,), data=False),
         "goal_radius": Real(0.1, 0.0, include_low=False),
         "step_size": Real(0.05, 0.0, include_low=False),
@@ -1790,7 +1797,7 @@ def _specs() -> list[Spec]:
     )
     P = np.array([[0.1, 0.1], [0.5, 0.9], [0.8, 0.2]])
     for meth in ("in_wall", "at_goal", "geodesic_distance", "optimal_value"):
-        args = {"P": Arr(P, fixed_axes=(1,))}
+        args = {"P": Arr(P, fixed_axes=(1,), empty=False)}  # an empty batch is valid
         if meth == "geodesic_distance":
             args |= {"grid": Int(41, low=2, huge=10**6)}
         if meth == "optimal_value":
@@ -1807,7 +1814,11 @@ def _specs() -> list[Spec]:
         Spec(
             "envs.MazeEnv.next_positions",
             envs.MazeEnv.next_positions,
-            {"P": Arr(P, fixed_axes=(1,), rows=True), "A": Arr(P - 0.5, fixed_axes=(1,))},
+            # empty batches are valid (the maze experiments step the live subset)
+            {
+                "P": Arr(P, fixed_axes=(1,), rows=True, empty=False),
+                "A": Arr(P - 0.5, fixed_axes=(1,), empty=False),
+            },
             call=lambda **kw: envs.MazeEnv().next_positions(**kw),
         )
     )
@@ -1815,7 +1826,8 @@ def _specs() -> list[Spec]:
         Spec(
             "envs.MazeEnv.sample_free",
             envs.MazeEnv.sample_free,
-            {"n": Int(5, low=1, huge=10**9), "rng": Fixed(np.random.default_rng(0), "a Generator")},
+            # n = 0 is valid (no points)
+            {"n": Int(5, low=0, huge=10**9), "rng": Fixed(np.random.default_rng(0), "a Generator")},
             call=lambda **kw: envs.MazeEnv().sample_free(**kw),
         )
     )

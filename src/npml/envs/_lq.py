@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..rl import LinearQuadraticTask
+from ..utils import check_array_arg, check_scalar_arg
 
 __all__ = ["LinearQuadraticEnv"]
 
@@ -39,8 +40,13 @@ class LinearQuadraticEnv(gym.Env):
         start_std: float = 1.0,
         action_bound: float = 10.0,
     ):
+        if task is not None and not isinstance(task, LinearQuadraticTask):
+            raise ValueError(
+                f"task must be a LinearQuadraticTask or None; got {type(task).__name__}."
+            )
         self.task = LinearQuadraticTask() if task is None else task
-        self.start_std = float(start_std)
+        self.start_std = check_scalar_arg(start_std, "start_std", low=0.0)
+        action_bound = check_scalar_arg(action_bound, "action_bound", low=0.0, include_low=False)
         d, p = self.task.n_states, self.task.n_actions
         # finite bounds far outside what a stabilising policy visits (gymnasium asks for them)
         self.observation_space = gym.spaces.Box(-1e3, 1e3, (d,), np.float64)
@@ -55,7 +61,7 @@ class LinearQuadraticEnv(gym.Env):
     def step(self, action):
         t = self.task
         a = np.clip(
-            np.asarray(action, float).reshape(t.n_actions),
+            check_array_arg(action, "action", shape=(t.n_actions,)),
             self.action_space.low,
             self.action_space.high,
         )

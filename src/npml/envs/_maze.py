@@ -20,7 +20,13 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 
-from ..utils import check_array_arg, check_option, check_scalar_arg
+from ..utils import (
+    check_array_arg,
+    check_int_arg,
+    check_option,
+    check_same_length,
+    check_scalar_arg,
+)
 
 __all__ = ["MazeEnv"]
 
@@ -57,10 +63,12 @@ class MazeEnv(gym.Env):
         action_noise: float = 0.0,
     ):
         self.start = check_option(start, "start", ("fixed", "uniform"))
+        w = check_array_arg(walls, "walls", ndim=(1, 2), allow_empty=True)
+        # one rectangle may come as a flat (4,) row; no walls (size 0) is an open maze
         w = (
-            np.zeros((0, 4))
-            if len(walls) == 0
-            else check_array_arg(np.atleast_2d(walls), "walls", shape=(None, 4))
+            w.reshape(0, 4)
+            if w.size == 0
+            else check_array_arg(np.atleast_2d(w), "walls", shape=(None, 4))
         )
         if np.any(w[:, 2] <= w[:, 0]) or np.any(w[:, 3] <= w[:, 1]):
             raise ValueError("walls must be rectangles (x0, y0, x1, y1) with x1 > x0, y1 > y0.")
@@ -77,9 +85,15 @@ class MazeEnv(gym.Env):
         self._p = self.start_position.copy()
         self._value_cache: tuple | None = None
 
+    def _points(self, P, name: str = "P") -> np.ndarray:
+        # a batch of positions; an empty batch is valid (the experiments step live subsets)
+        return check_array_arg(P, name, shape=(None, 2), allow_empty=True)
+
     def in_wall(self, P) -> np.ndarray:
         """Which of the points ``P`` (n, 2) lie inside a wall, shape (n,)."""
-        P = np.atleast_2d(np.asarray(P, float))
+        return self._in_wall(self._points(P))
+
+    def _in_wall(self, P: np.ndarray) -> np.ndarray:
         w = self.walls
         inside = (
             (P[:, None, 0] >= w[None, :, 0])
@@ -91,10 +105,17 @@ class MazeEnv(gym.Env):
 
     def sample_free(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` points drawn uniformly from the free space, shape (n, 2)."""
+        # the cap keeps a mistyped size from allocating gigabytes (2n candidates at a time)
+        n = check_int_arg(n, "n", low=0, high=10**7)
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(
+                f"rng must be a numpy Generator (np.random.default_rng(seed)); got "
+                f"{type(rng).__name__}."
+            )
         out = np.zeros((0, 2))
         while len(out) < n:
             P = rng.uniform(size=(2 * n, 2))
-            out = np.vstack([out, P[~self.in_wall(P)]])
+            out = np.vstack([out, P[~self._in_wall(P)]])
         return out[:n]
 
     def reset(self, *, seed=None, options=None):
@@ -103,7 +124,7 @@ class MazeEnv(gym.Env):
             while True:
                 p = self.np_random.uniform(size=2)
                 far = np.linalg.norm(p - self.goal) > self.goal_radius
-                if far and not self.in_wall(p[None])[0]:
+                if far and not self._in_wall(p[None])[0]:
                     break
             self._p = p
         else:
@@ -112,23 +133,28 @@ class MazeEnv(gym.Env):
 
     def next_positions(self, P, A) -> np.ndarray:
         """The noise-free dynamics: where moves ``A`` (n, 2) take points ``P`` (n, 2)."""
-        P = np.atleast_2d(np.asarray(P, float))
-        A = np.clip(np.atleast_2d(np.asarray(A, float)), -1.0, 1.0)
-        new = P + self.step_size * A
-        ok = np.all((new >= 0.0) & (new <= 1.0), axis=1) & ~self.in_wall(new)
+        P, A = self._points(P), self._points(A, "A")
+        check_same_length(P=P, A=A)
+        return self._next(P, A)
+
+    def _next(self, P: np.ndarray, A: np.ndarray) -> np.ndarray:
+        new = P + self.step_size * np.clip(A, -1.0, 1.0)
+        ok = np.all((new >= 0.0) & (new <= 1.0), axis=1) & ~self._in_wall(new)
         return np.where(ok[:, None], new, P)
 
     def at_goal(self, P) -> np.ndarray:
-        """Which points lie in the goal region, shape (n,)."""
-        P = np.atleast_2d(np.asarray(P, float))
+        """Which points ``P`` (n, 2) lie in the goal region, shape (n,)."""
+        return self._at_goal(self._points(P))
+
+    def _at_goal(self, P: np.ndarray) -> np.ndarray:
         return np.linalg.norm(P - self.goal, axis=1) <= self.goal_radius
 
     def step(self, action):
-        a = np.clip(np.asarray(action, float).reshape(2), -1.0, 1.0)
+        a = check_array_arg(action, "action", shape=(2,))
         if self.action_noise:
             a = a + self.action_noise * self.np_random.standard_normal(2) / self.step_size
-        self._p = self.next_positions(self._p[None], a[None])[0]
-        done = bool(self.at_goal(self._p[None])[0])
+        self._p = self._next(self._p[None], a[None])[0]
+        done = bool(self._at_goal(self._p[None])[0])
         return self._p.copy(), -1.0, done, False, {}
 
     # ------------------------------------------------------------------ the oracle
@@ -142,10 +168,13 @@ class MazeEnv(gym.Env):
         import scipy.sparse as sp
         from scipy.sparse.csgraph import dijkstra
 
+        P = self._points(P)
+        # grid**2 lattice cells: the cap keeps a mistyped size from allocating gigabytes
+        grid = check_int_arg(grid, "grid", low=2, high=4001)
         if self._value_cache is None or self._value_cache[0] != grid:
             xs = np.linspace(0.0, 1.0, grid)
             cells = np.stack(np.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
-            free = ~self.in_wall(cells)
+            free = ~self._in_wall(cells)
             index = -np.ones(len(cells), int)
             index[free] = np.arange(free.sum())
             ij = np.arange(grid * grid).reshape(grid, grid)
@@ -175,7 +204,6 @@ class MazeEnv(gym.Env):
             nearest = index[ij[ni, nj]]
             self._value_cache = (grid, dist, nearest)
         _, dist, nearest = self._value_cache
-        P = np.atleast_2d(np.asarray(P, float))
         i = np.clip(np.rint(P[:, 0] * (grid - 1)).astype(int), 0, grid - 1)
         j = np.clip(np.rint(P[:, 1] * (grid - 1)).astype(int), 0, grid - 1)
         return dist[nearest[i, j]]
@@ -185,6 +213,7 @@ class MazeEnv(gym.Env):
 
         ``T = ceil(geodesic distance / step_size)``, up to the lattice spacing.
         """
+        discount = check_scalar_arg(discount, "discount", low=0.0, high=1.0)
         # the tolerance keeps a whole number of steps (a sum of lattice edges) from rounding up
         T = np.ceil(self.geodesic_distance(P) / self.step_size - 1e-6)
         if discount == 1.0:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium.envs.classic_control.pendulum import PendulumEnv
 
+from ..utils import check_scalar_arg
+
 __all__ = ["PendulumSwingUpEnv"]
 
 
@@ -24,8 +26,10 @@ class PendulumSwingUpEnv(PendulumEnv):
     """
 
     def __init__(self, render_mode=None, g: float = 10.0, jitter: float = 0.05):
+        g = check_scalar_arg(g, "g", low=0.0, include_low=False)
+        jitter = check_scalar_arg(jitter, "jitter", low=0.0)
         super().__init__(render_mode=render_mode, g=g)
-        self.jitter = float(jitter)
+        self.jitter = jitter
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed, options=options)
