@@ -789,8 +789,8 @@ def _specs() -> list[Spec]:
             "rl.GPPolicyGradient.exploration_std",
             rl.GPPolicyGradient.exploration_std,
             {
-                "S": Arr(S[:5], fixed_axes=(1,), rows=True),
-                "A": Arr(A[:5], fixed_axes=(1,)),
+                "S": Arr(S[:5], fixed_axes=(1,)),
+                "A": Fixed(None, "ignored (the std depends on the state only)"),
                 "scale": Real(1.0, 0.0, include_low=False),
                 "policy": Fixed(None, "None or a policy object"),
             },
@@ -837,9 +837,9 @@ def _specs() -> list[Spec]:
     gibbs = {
         "q_model": Fixed(q_model, "a callable"),
         "controller": Fixed(lgp, "a policy object"),
-        "beta": Real(1.0, 0.0, include_low=False),
+        "beta": Real(1.0, 0.0),  # beta = 0 is valid: uniform over the candidates
         "sigma_e": Real(0.3, 0.0, include_low=False),
-        "n_candidates": Int(11, low=1, huge=10**6),
+        "n_candidates": Int(11, low=2, huge=10**6),
         "width": Real(3.0, 0.0, include_low=False),
         "normalize": Fixed(False, "a flag"),
     }

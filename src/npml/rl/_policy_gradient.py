@@ -193,6 +193,8 @@ class GPPolicyGradient(ParamsMixin):
     # ------------------------------------------------------------------ the Q model
     def default_regressor(self, n_states: int, n_actions: int) -> SparseOnlineGPRegressor:
         """The default GP of Q on ``z = [standardised s, (a - mu(s)) / std]``."""
+        n_states = check_int_arg(n_states, "n_states", low=1)
+        n_actions = check_int_arg(n_actions, "n_actions", low=1)
         learned = self.__dict__.get("_learned_kernel")
         if learned is not None and self.hyperparameters == "first":
             kernel, noise = learned
@@ -279,13 +281,15 @@ class GPPolicyGradient(ParamsMixin):
             raise ValueError(
                 "gradient needs a Transitions, or the arrays S, A, R and episode_length."
             )
-        S = check_array_arg(data, "S", ndim=2)
+        # named as the caller passed them: data (the states S), A, R
+        S = check_array_arg(data, "data", ndim=2)
+        A = check_array_arg(A, "A", ndim=(1, 2), dtype=None if _is_int(A) else np.float64)
         R = check_array_arg(R, "R", ndim=1)
         L = check_int_arg(episode_length, "episode_length", low=1)
-        if S.shape[0] != R.shape[0] or S.shape[0] % L:
+        if not (S.shape[0] == A.shape[0] == R.shape[0]) or S.shape[0] % L:
             raise ValueError(
-                f"S ({S.shape[0]} rows) and R ({R.shape[0]}) must hold whole episodes of "
-                f"episode_length={L} steps."
+                f"data ({S.shape[0]} rows), A ({A.shape[0]}) and R ({R.shape[0]}) must hold "
+                f"whole episodes of episode_length={L} steps, one row per step."
             )
         return Transitions.from_arrays(S, A, R, episode_length=L)
 
@@ -308,6 +312,21 @@ class GPPolicyGradient(ParamsMixin):
         -------
         grad : ndarray of shape (n_params,)
         """
+        try:
+            grad = self._gradient(policy, data, A, R, episode_length, std)
+        except ValueError as exc:
+            if isinstance(data, Transitions) or not str(exc).startswith("S "):
+                raise
+            # the policy names its input S; the caller passed it as data
+            raise ValueError(f"data (the states S) do not fit the policy: {exc}") from None
+        if not np.all(np.isfinite(grad)):
+            raise ValueError(
+                "the policy gradient is not finite: the states (data), actions A or rewards R "
+                "are at a scale where the computation overflows; rescale them."
+            )
+        return grad
+
+    def _gradient(self, policy, data, A, R, episode_length, std):
         self._validate_params()
         if not (hasattr(policy, "log_prob_gradient") and hasattr(policy, "n_params")):
             raise ValueError(
@@ -548,7 +567,11 @@ class GibbsExplorationPolicy:
         if Q.size != n * m or not np.all(np.isfinite(Q)):
             raise ValueError(
                 "q_model must return one finite value per (state, action) pair; got "
-                + ("non-finite values" if Q.size == n * m else f"{Q.size} values for {n * m}")
+                + (
+                    "non-finite values at these states S (check the scale of S and the model)"
+                    if Q.size == n * m
+                    else f"{Q.size} values for {n * m}"
+                )
                 + "."
             )
         Q = Q.reshape(n, m)
@@ -572,3 +595,8 @@ class GibbsExplorationPolicy:
         u = rng.random((A.shape[0], 1))
         j = np.minimum((P.cumsum(axis=1) < u).sum(axis=1), A.shape[1] - 1)
         return A[np.arange(A.shape[0]), j][:, None]
+
+
+def _is_int(A) -> bool:
+    # discrete (SoftmaxPolicy) actions stay integer indices
+    return np.asarray(A).dtype.kind in "iu"
