@@ -591,7 +591,8 @@ def _specs() -> list[Spec]:
             "rl.LinearGaussianPolicy",
             rl.LinearGaussianPolicy,
             {
-                "gain": Arr(GAIN, fixed_axes=()),
+                # one action's gain may be a flat (n_states,) row
+                "gain": Arr(GAIN, ndim=(1, 2), fixed_axes=()),
                 "std": Real(0.3, 0.0, include_low=False),
                 "features": Fixed(None, "None or a feature map"),
             },

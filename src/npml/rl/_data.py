@@ -246,12 +246,16 @@ class Transitions:
 
     def select_episodes(self, which) -> Transitions:
         """The transitions of episodes ``which`` (numbers 0..n_episodes-1, in order)."""
-        which = np.asarray(which)
+        which = check_array_arg(which, "which", ndim=1, dtype=None, allow_empty=True)
         if which.dtype == bool:
             which = np.flatnonzero(which)
+        elif which.size and which.dtype.kind not in "iu":
+            raise ValueError(
+                f"which must be episode numbers (integers) or a boolean mask; got {which.dtype}."
+            )
         which = np.unique(which.astype(np.int64))
         if which.size and (which[0] < 0 or which[-1] >= self.n_episodes):
-            raise ValueError(f"episode numbers must lie in [0, {self.n_episodes}).")
+            raise ValueError(f"which: episode numbers must lie in [0, {self.n_episodes}).")
         mask = np.isin(self.episode_index(), which)
         return Transitions(
             self.states[mask],

@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 from sklearn.exceptions import NotFittedError
 
-from ..utils import check_array_arg
+from ..utils import check_array_arg, check_scalar_arg
 from ..utils._sklearn_compat import Interval
 from ._base import ParamsMixin
 from ._data import Transitions
@@ -108,6 +108,7 @@ class LeastSquaresPolicyIteration(ParamsMixin):
 
         params = {k: v for k, v in self.get_params(deep=False).items() if k != "features"}
         validate_parameter_constraints(rest, params, caller_name=type(self).__name__)
+        check_scalar_arg(self.prior_value, "prior_value")  # finite (Real admits NaN/inf)
 
     def fit(self, data: Transitions):
         """Policy iteration on a batch of transitions.

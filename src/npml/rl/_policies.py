@@ -65,7 +65,8 @@ class RBFFeatures:
             w = np.full(self.centers.shape[1], float(w[0]))
         if w.shape != (self.centers.shape[1],) or np.any(w <= 0):
             raise ValueError(
-                f"widths must be positive, one per state dimension ({self.centers.shape[1]}); "
+                "widths must be positive, one per state dimension (the columns of centers, "
+                f"{self.centers.shape[1]}); "
                 f"got {np.atleast_1d(widths).tolist()}."
             )
         self.widths = w
@@ -141,7 +142,7 @@ class _GaussianPolicy:
     n_actions: int
 
     def _check_std(self, std) -> np.ndarray:
-        s = check_array_arg(np.atleast_1d(std), "std", ndim=1)
+        s = np.atleast_1d(check_array_arg(std, "std", ndim=(0, 1)))
         if np.any(s <= 0):
             raise ValueError(f"std must be > 0; got {np.atleast_1d(std).tolist()}.")
         if s.size not in (1, self.n_actions):
@@ -167,12 +168,14 @@ class _GaussianPolicy:
 
     def _check_SA(self, S, A):
         S = self._check_S(S)
-        A = check_array_arg(A, "A", ndim=(1, 2))
+        # squares of entries above 1e150 overflow: refused rather than a -inf log-density
+        S = check_array_arg(S, "S", max_abs=1e150)
+        A = check_array_arg(A, "A", ndim=(1, 2), max_abs=1e150)
         A = A.reshape(S.shape[0], -1) if A.size == S.shape[0] * self.n_actions else A
         if A.shape != (S.shape[0], self.n_actions):
             raise ValueError(
-                f"A must have shape ({S.shape[0]}, {self.n_actions}) (one action per state); "
-                f"got {np.shape(A)}."
+                f"A must have shape ({S.shape[0]}, {self.n_actions}) (one action per row of "
+                f"S); got A {np.shape(A)} for S {S.shape}."
             )
         return S, A
 
@@ -225,7 +228,7 @@ class _GaussianPolicy:
         return out
 
     def _check_theta(self, theta) -> np.ndarray:
-        return check_array_arg(np.ravel(theta), "theta", shape=(self.n_params,))
+        return check_array_arg(theta, "theta", shape=(self.n_params,))
 
 
 class LinearGaussianPolicy(_GaussianPolicy):
@@ -344,9 +347,10 @@ class RBFNetworkPolicy(_GaussianPolicy):
         learn_centers=True,
         learn_widths=True,
     ):
-        self.centers = check_array_arg(centers, "centers", ndim=2).copy()
+        # squared distances to centres above 1e150 would overflow
+        self.centers = check_array_arg(centers, "centers", ndim=2, max_abs=1e150).copy()
         m = self.centers.shape[0]
-        w = check_array_arg(np.atleast_1d(widths), "widths", ndim=1)
+        w = np.atleast_1d(check_array_arg(widths, "widths", ndim=(0, 1)))
         w = np.full(m, float(w[0])) if w.size == 1 else w
         if w.shape != (m,) or np.any(w <= 0):
             raise ValueError(f"widths must be positive: a scalar or one per centre ({m}).")
@@ -395,7 +399,13 @@ class RBFNetworkPolicy(_GaussianPolicy):
             self.log_widths = v[i : i + m].copy()
 
     def _check_S(self, S) -> np.ndarray:
-        return check_array_arg(np.atleast_2d(S), "S", shape=(None, self.centers.shape[1]))
+        S = check_array_arg(np.atleast_2d(S), "S", ndim=2, max_abs=1e150)
+        if S.shape[1] != self.centers.shape[1]:
+            raise ValueError(
+                f"S must have {self.centers.shape[1]} columns, as the policy's centers; got "
+                f"shape {S.shape}."
+            )
+        return S
 
     def _units(self, S):
         S = self._check_S(S)
@@ -467,7 +477,7 @@ class SoftmaxPolicy:
 
     @theta.setter
     def theta(self, value) -> None:
-        v = check_array_arg(np.ravel(value), "theta", shape=(self.weights.size,))
+        v = check_array_arg(value, "theta", shape=(self.weights.size,))
         self.weights = v.reshape(self.weights.shape).copy()
 
     @property
@@ -498,9 +508,13 @@ class SoftmaxPolicy:
         A = np.asarray(A)
         if A.dtype.kind == "f" and np.all(np.isfinite(A)) and np.all(A == np.round(A)):
             A = A.astype(np.int64)
-        A = A.reshape(-1)
+        if A.ndim == 2 and A.shape[1] == 1:  # a column of actions
+            A = A[:, 0]
         if A.dtype.kind not in "iu" or A.shape != (n,):
-            raise ValueError(f"A must hold {n} integer actions; got {np.shape(A)} {A.dtype}.")
+            raise ValueError(
+                f"A must hold {n} integer actions, one per row of S, shape ({n},); got "
+                f"{np.shape(A)} {A.dtype}."
+            )
         if A.size and (A.min() < 0 or A.max() >= self.n_actions):
             raise ValueError(f"actions must lie in [0, {self.n_actions}).")
         return A
