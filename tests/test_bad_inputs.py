@@ -992,7 +992,8 @@ def _specs() -> list[Spec]:
         )
     )
     ep_args = {
-        "S": Arr(Sr, fixed_axes=(1,), rows=True),
+        # a fresh graph takes states of any dimension
+        "S": Arr(Sr, rows=True),
         "episode": Arr(tr.episode, data=False, nan=False),
     }
     for meth in ("fit", "partial_fit"):

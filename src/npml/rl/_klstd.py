@@ -47,7 +47,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process.kernels import RBF, Kernel
 
 from ..kernels import make_kernel_diag, make_kernel_vector
-from ..utils import check_array_arg, check_bool_array_arg, check_scalar_arg
+from ..utils import check_array_arg, check_bool_array_arg, check_same_length, check_scalar_arg
 from ..utils._sklearn_compat import Interval, StrOptions
 from ._base import ParamsMixin
 from ._data import Transitions
@@ -62,10 +62,21 @@ _INITIAL_BUFFER = 32
 def _terminal(terminal, n: int) -> np.ndarray:
     if terminal is None:
         return np.zeros(n, dtype=bool)
-    t = check_bool_array_arg(np.ravel(np.asarray(terminal)), "terminal")
+    t = _column(terminal, "terminal")
+    t = check_bool_array_arg(t, "terminal")
     if t.shape[0] != n:
         raise ValueError(f"terminal must hold one flag per transition ({n}); got {t.shape[0]}.")
     return t
+
+
+def _column(x, name: str):
+    # a 1-D array, or a column (n, 1) of one; a row (1, n) or a matrix is a mistake
+    x = np.asarray(x) if not isinstance(x, str) else x
+    if np.ndim(x) == 2 and np.shape(x)[1] == 1:
+        return x[:, 0]
+    if np.ndim(x) != 1:
+        raise ValueError(f"{name} must be 1-D, shape (n,) (or a column (n, 1)); got {np.shape(x)}.")
+    return x
 
 
 def batch_lstd(
@@ -98,9 +109,15 @@ def batch_lstd(
     if not isinstance(kernel, Kernel):
         raise ValueError(f"kernel must be a scikit-learn Kernel; got {kernel!r}.")
     basis = check_array_arg(basis, "basis", ndim=2)
-    S = check_array_arg(S, "S", shape=(None, basis.shape[1]))
-    S_next = check_array_arg(S_next, "S_next", shape=S.shape)
-    R = check_array_arg(np.ravel(R), "R", shape=(S.shape[0],))
+    S = check_array_arg(S, "S", ndim=2)
+    S_next = check_array_arg(S_next, "S_next", ndim=2)
+    R = check_array_arg(_column(R, "R"), "R", ndim=1)
+    if not (S.shape[1] == S_next.shape[1] == basis.shape[1]):
+        raise ValueError(
+            f"S {S.shape}, S_next {S_next.shape} and basis {basis.shape} must have the same "
+            "number of columns (the state dimension)."
+        )
+    check_same_length(S=S, R=R, S_next=S_next)
     discount = check_scalar_arg(discount, "discount", low=0.0, high=1.0, include_high=False)
     regularization = check_scalar_arg(regularization, "regularization", low=0.0)
     Phi = kernel(S, basis)
@@ -145,7 +162,7 @@ class _SparseTD(ParamsMixin):
                 f"{self.n_features_in_}."
             )
         S_next = check_array_arg(S_next, "S_next", ndim=2)
-        R = check_array_arg(np.ravel(R) if np.ndim(R) == 2 else R, "R", ndim=1)
+        R = check_array_arg(_column(R, "R"), "R", ndim=1)
         if not (S.shape == S_next.shape and R.shape[0] == S.shape[0]):
             raise ValueError(
                 f"S {S.shape}, R {R.shape} and S_next {S_next.shape} must describe the same "

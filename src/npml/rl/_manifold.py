@@ -340,8 +340,13 @@ class OnlineShortestPathGraph(ParamsMixin):
             for a, b in zip(S.starts, ends, strict=True):
                 chunks.append(np.vstack([S.states[a:b], S.next_states[b - 1 : b]]))
         else:
-            X = check_array_arg(S, "S", ndim=2)
-            ep = np.zeros(len(X), int) if episode is None else np.asarray(episode)
+            # distances between entries above 1e150 would overflow
+            X = check_array_arg(S, "S", ndim=2, max_abs=1e150)
+            ep = (
+                np.zeros(len(X))
+                if episode is None
+                else check_array_arg(episode, "episode", ndim=1, allow_empty=True)
+            )
             if ep.shape != (len(X),):
                 raise ValueError("episode must hold one id per row of S.")
             cut = np.flatnonzero(np.diff(ep) != 0) + 1
@@ -354,7 +359,9 @@ class OnlineShortestPathGraph(ParamsMixin):
             self._m = 0
             self._edges: set = set()
         elif d != self._X.shape[1]:
-            raise ValueError(f"states have {d} features; the graph has {self._X.shape[1]}.")
+            raise ValueError(
+                f"S has {d} columns (state features); the graph has {self._X.shape[1]}."
+            )
         for chunk in chunks:
             prev = -1
             for x in chunk:
@@ -377,7 +384,9 @@ class OnlineShortestPathGraph(ParamsMixin):
         """``SP(x, x_j)`` of each point to each node by the chosen rule, shape (n, n_nodes_)."""
         if not hasattr(self, "paths_"):
             raise NotFittedError("call partial_fit before path_lengths.")
-        X = check_array_arg(np.atleast_2d(X), "X", shape=(None, self.nodes_.shape[1]))
+        X = check_array_arg(
+            np.atleast_2d(X), "X", shape=(None, self.nodes_.shape[1]), max_abs=1e150
+        )
         if self.rule == "nearest":
             dist, idx = self._tree.query(X, k=1)
             return self._edge(dist)[:, None] + self.paths_[idx]
