@@ -1078,7 +1078,7 @@ def _specs() -> list[Spec]:
             call=lambda **kw: rl.LinearQuadraticTask(**kw).expected_return(GAIN, horizon=5),
         )
     )
-    gain_arr = Arr(GAIN, fixed_axes=(0, 1), data=False)
+    gain_arr = Arr(GAIN, ndim=(1, 2), fixed_axes=(0, 1), data=False)  # one action: flat K ok
     horizon_args = {
         "K": gain_arr,
         "horizon": Int(5, low=1),

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 from sklearn.utils import check_random_state
 
-from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_same_length, check_scalar_arg
 
 __all__ = ["LinearQuadraticTask"]
 
@@ -52,13 +52,18 @@ class LinearQuadraticTask:
         reward_noise_std=0.0,
     ):
         dt = 0.1
+        self.A = (
+            np.array([[1.0, dt], [0.0, 0.95]]) if A is None else check_array_arg(A, "A", ndim=2)
+        )
+        if self.A.shape[0] != self.A.shape[1]:
+            raise ValueError(f"A must be square (n_states, n_states); got shape {self.A.shape}.")
         self.B = np.array([[0.0], [dt]]) if B is None else check_array_arg(B, "B", ndim=2)
         d, p = self.B.shape
-        self.A = (
-            np.array([[1.0, dt], [0.0, 0.95]])
-            if A is None
-            else check_array_arg(A, "A", shape=(d, d))
-        )
+        if d != self.A.shape[0]:
+            raise ValueError(
+                f"B must have shape (n_states, n_actions) with n_states={self.A.shape[0]} rows "
+                f"(as A); got B {self.B.shape} for A {self.A.shape}."
+            )
         self.Q = np.eye(d) if Q is None else check_array_arg(Q, "Q", shape=(d, d))
         self.R = 0.1 * np.eye(p) if R is None else check_array_arg(R, "R", shape=(p, p))
         self.noise_std = check_scalar_arg(noise_std, "noise_std", low=0.0)
@@ -97,7 +102,10 @@ class LinearQuadraticTask:
         action_std = check_scalar_arg(action_std, "action_std", low=0.0)
         closed = self.A + self.B @ K
         if np.max(np.abs(np.linalg.eigvals(np.sqrt(self.discount) * closed))) >= 1:
-            raise ValueError("the policy's discounted closed loop is unstable: V is infinite.")
+            raise ValueError(
+                "the discounted closed loop A + B K of this gain K is unstable: V is infinite; "
+                "pass a stabilising K."
+            )
         P = solve_discrete_lyapunov(np.sqrt(self.discount) * closed.T, self.Q + K.T @ self.R @ K)
         Sa = action_std**2 * np.eye(self.n_actions)
         Sn = self.B @ Sa @ self.B.T + self.noise_std**2 * np.eye(self.n_states)
@@ -129,6 +137,11 @@ class LinearQuadraticTask:
         for t in range(horizon - 1, -1, -1):
             P[t] = stage + self.discount * closed.T @ P[t + 1] @ closed
             c[t] = np.trace(self.R @ Sa) + self.discount * (np.trace(P[t + 1] @ Sn) + c[t + 1])
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(c))):
+            raise ValueError(
+                f"the values overflow over horizon={horizon}: the closed loop A + B K of this "
+                "gain K grows too fast, or A, B, Q, R are too large; rescale them."
+            )
         return P, c
 
     def action_value(self, S, A, steps, K, *, horizon: int, action_std: float = 0.0) -> np.ndarray:
@@ -149,8 +162,10 @@ class LinearQuadraticTask:
         -------
         Q : ndarray of shape (n,)
         """
-        S = check_array_arg(S, "S", shape=(None, self.n_states))
-        A = check_array_arg(A, "A", shape=(S.shape[0], self.n_actions))
+        # squares of entries above 1e150 overflow
+        S = check_array_arg(S, "S", shape=(None, self.n_states), max_abs=1e150)
+        A = check_array_arg(A, "A", shape=(None, self.n_actions), max_abs=1e150)
+        check_same_length(S=S, A=A)
         steps = np.asarray(steps)
         if steps.shape != (S.shape[0],) or steps.dtype.kind not in "iu":
             raise ValueError("steps must hold one integer time index per row of S.")
@@ -190,6 +205,7 @@ class LinearQuadraticTask:
         grad : ndarray of shape (n_actions, n_states)
         """
         K = self._gain(K)
+        eps = check_scalar_arg(eps, "eps", low=0.0, include_low=False)
         grad = np.empty_like(K)
         for idx in np.ndindex(*K.shape):
             step = np.zeros_like(K)
@@ -216,7 +232,7 @@ class LinearQuadraticTask:
     def value(self, S, K, action_std: float = 0.0) -> np.ndarray:
         """Exact values of states ``S`` (n, d) under ``a = K s + e``."""
         P, c = self.value_matrix(K, action_std)
-        S = check_array_arg(np.atleast_2d(S), "S", shape=(None, self.n_states))
+        S = check_array_arg(np.atleast_2d(S), "S", shape=(None, self.n_states), max_abs=1e150)
         return -np.einsum("ni,ij,nj->n", S, P, S) - c
 
     def rollouts(
