@@ -59,7 +59,7 @@ def _lq_env():
         (lambda: LinearQuadraticTask(A=np.eye(3)), "A must have shape"),
         (lambda: LinearQuadraticTask().value(np.zeros((3, 3)), GAIN), "S must have shape"),
         (lambda: LinearQuadraticTask().rollouts(GAIN, n_episodes=0, horizon=5), "n_episodes"),
-        (lambda: batch_lstd(RBF(), S, S, np.ones(5), S, discount=0.9), "R must have shape"),
+        (lambda: batch_lstd(RBF(), S, S, np.ones(5), S, discount=0.9), "R has 5"),
         (lambda: batch_lstd("rbf", S, S, np.ones(6), S, discount=0.9), "kernel"),
         (lambda: KernelLSTD(discount=np.nan).fit(S, np.ones(6), S), "discount"),
         (lambda: KernelRLSTD(graph="ring").fit(S, np.ones(6), S), "graph"),
@@ -78,7 +78,7 @@ def _lq_env():
             lambda: GPPolicyGradient("gp").gradient(
                 LinearGaussianPolicy(GAIN), S, np.zeros((5, 1)), np.zeros(6), 3
             ),
-            "actions \\(5\\)",
+            "A \\(5\\)",
         ),
         (
             lambda: PolicyGradientLearner(
@@ -103,7 +103,7 @@ def _lq_env():
             lambda: GPPolicyGradient("mc").gradient(
                 LinearGaussianPolicy(GAIN), np.r_[S6[:5], [[np.nan, 0]]], A6, R6, 3
             ),
-            "S contains NaN",
+            "data contains NaN",
         ),
         (
             lambda: GibbsExplorationPolicy(lambda s, a: np.full(len(a), np.nan), GAIN).sample(

@@ -59,6 +59,11 @@ class LinearQuadraticTask:
             raise ValueError(f"A must be square (n_states, n_states); got shape {self.A.shape}.")
         self.B = np.array([[0.0], [dt]]) if B is None else check_array_arg(B, "B", ndim=2)
         d, p = self.B.shape
+        if d != self.A.shape[0] and B is None:
+            raise ValueError(
+                f"A must have shape ({d}, {d}) to match the default B {self.B.shape}; got "
+                f"{self.A.shape} (pass B too)."
+            )
         if d != self.A.shape[0]:
             raise ValueError(
                 f"B must have shape (n_states, n_actions) with n_states={self.A.shape[0]} rows "
