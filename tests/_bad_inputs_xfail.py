@@ -6,5 +6,4 @@ branch is merged the case XPASSes (a strict failure), and its line here is remov
 Generated from a run of the battery; ids are ``"<callable>(<argument>:<variant>)"``.
 """
 
-XFAIL_BY_BRANCH: dict[str, tuple[str, ...]] = {
-}
+XFAIL_BY_BRANCH: dict[str, tuple[str, ...]] = {}

@@ -273,7 +273,7 @@ def _control(cls_name: str):
 
 def _step(env, action):
     env.reset(seed=0)
-    obs, reward, terminated, truncated, _ = env.step(action)
+    obs, reward, *_ = env.step(action)
     return obs, float(reward)
 
 
@@ -484,7 +484,6 @@ def _specs() -> list[Spec]:
     # (the rl API of the merged rl branch: Transitions-based learners, gymnasium roll-outs)
     tr = _transitions()
     Sr, Ar, Rr = tr.states, tr.actions, tr.rewards
-    nt = len(tr)
     lgp = rl.LinearGaussianPolicy(GAIN, 0.3)
     add(
         Spec(
