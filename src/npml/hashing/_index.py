@@ -100,6 +100,27 @@ def check_ids(ids, what: str = "ids", n: int | None = None) -> np.ndarray:
     return a
 
 
+def allocate_ids(ids, n: int, next_id: int, existing: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Ids for ``n`` new codes: checked ``ids``, or the default continuing from ``next_id``.
+
+    Returns the int64 ids and whether they all come after every id given so far (strictly
+    increasing from ``next_id``: the index then stays sorted by id).  Refuses ids that
+    repeat or are already in ``existing``.
+    """
+    if ids is None:
+        if next_id + n - 1 > MAX_ID:
+            raise ValueError("default ids would pass 2**63 - 2; pass ids explicitly.")
+        new_ids = np.arange(next_id, next_id + n, dtype=np.int64)
+    else:
+        new_ids = check_ids(ids, "ids", n)
+    if n == 0:
+        return new_ids, True
+    later = bool(new_ids[0] >= next_id and np.all(np.diff(new_ids) > 0))
+    if not later and (np.unique(new_ids).shape[0] != n or np.isin(new_ids, existing).any()):
+        raise ValueError("ids must be unique within the index.")
+    return new_ids, later
+
+
 def check_k(k, ntotal: int) -> int:
     """``k`` validated and clamped to ``ntotal`` (the result has min(k, ntotal) columns)."""
     if isinstance(k, bool | np.bool_) or not isinstance(k, Integral | np.integer) or k <= 0:
@@ -310,19 +331,9 @@ class HammingIndex(BinaryIndexBase):
         """
         words = self._words(codes, "codes")
         n = words.shape[0]
-        if ids is None:
-            if self._next_id + n - 1 > MAX_ID:
-                raise ValueError("default ids would pass 2**63 - 2; pass ids explicitly.")
-            new_ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
-        else:
-            new_ids = check_ids(ids, "ids", n)
+        new_ids, later = allocate_ids(ids, n, self._next_id, self._id_buf[: self._n])
         if n == 0:
             return
-        later = bool(new_ids[0] >= self._next_id and np.all(np.diff(new_ids) > 0))
-        if not later and (
-            np.unique(new_ids).shape[0] != n or np.isin(new_ids, self._id_buf[: self._n]).any()
-        ):
-            raise ValueError("ids must be unique within the index.")
         self._reserve(self._n + n)
         self._db[:, self._n : self._n + n] = words.T
         self._id_buf[self._n : self._n + n] = new_ids

@@ -48,6 +48,7 @@ from ._index import (
     _DEPRECATED,
     MAX_ID,
     BinaryIndexBase,
+    allocate_ids,
     atomic_write,
     check_ids,
     check_k,
@@ -490,19 +491,9 @@ class HammingMultiIndex(BinaryIndexBase):
         """
         words = self._words(codes, "codes")
         n = words.shape[0]
-        if ids is None:
-            if self._next_id + n - 1 > MAX_ID:
-                raise ValueError("default ids would pass 2**63 - 2; pass ids explicitly.")
-            new_ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
-        else:
-            new_ids = check_ids(ids, "ids", n)
+        new_ids, later = allocate_ids(ids, n, self._next_id, self._id_buf[: self._n])
         if n == 0:
             return
-        later = bool(new_ids[0] >= self._next_id and np.all(np.diff(new_ids) > 0))
-        if not later and (
-            np.unique(new_ids).shape[0] != n or np.isin(new_ids, self._id_buf[: self._n]).any()
-        ):
-            raise ValueError("ids must be unique within the index.")
         self._reserve(self._n + n)
         self._codes[self._n : self._n + n] = words
         self._id_buf[self._n : self._n + n] = new_ids
