@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..robotics import BarrettWAM
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 
 __all__ = [
@@ -60,30 +61,10 @@ __all__ = [
     "wam_spec",
 ]
 
-#: Barrett's standard DH table (alpha, a, d) of the 7-DoF WAM, as in ``BarrettWAM``.
-WAM_DH = np.array(
-    [
-        [-np.pi / 2, 0.0, 0.0],
-        [np.pi / 2, 0.0, 0.0],
-        [-np.pi / 2, 0.045, 0.55],
-        [np.pi / 2, -0.045, 0.0],
-        [-np.pi / 2, 0.0, 0.30],
-        [np.pi / 2, 0.0, 0.0],
-        [-np.pi / 2, 0.0, 0.0609],
-    ]
-)
-#: Joint limits (rad), Barrett's (as in ``BarrettWAM``).
-WAM_JOINT_LIMITS = np.array(
-    [
-        [-2.6, 2.6],
-        [-1.985, 1.985],
-        [-2.8, 2.8],
-        [-0.9, np.pi],
-        [-4.8, 1.3],
-        [-1.5707, 1.5707],
-        [-2.95, 2.95],
-    ]
-)
+#: Barrett's standard DH table (alpha, a, d) of the 7-DoF WAM: ``BarrettWAM``'s, one source.
+WAM_DH = BarrettWAM.DH.copy()
+#: Joint limits (rad), Barrett's: ``BarrettWAM``'s.
+WAM_JOINT_LIMITS = BarrettWAM.JOINT_LIMITS.copy()
 #: Mechanical joint torque limits (N m).
 WAM_TORQUE_LIMITS = np.array([82.1, 109.5, 65.2, 31.2, 12.4, 12.4, 2.2])
 #: Reflected rotor inertia (kg m^2): rotor inertia times transmission ratio squared, rounded.
