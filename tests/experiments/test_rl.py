@@ -102,14 +102,52 @@ def test_pg_gym_reads_the_benchmark_files(tmp_path, monkeypatch):
     assert m["runs"][0]["runs"][0]["hit"] == 600
     assert "2026-01-01" in result.summary
     assert m["files"][0]["file"] == "rl_learning.json"
-    assert result.tables[0].rows[0][6] == "600"  # steps to reach -200
+    assert result.tables[0].rows[0][6] == "600 (1/1 seeds)"  # steps to reach -200
+    # the oracle of the threshold: -200 cannot be reached from hanging down
+    opt = m["swingup_optimum"]
+    assert -400 < opt["greedy_return"] < -250 and opt["dp_value"] < -250
+    reach = next(c for c in result.comparisons if "can be reached" in c.quantity)
+    assert reach.agrees is False
+    # a peer measured with the zoo's settings: labelled, judged at the zoo's budget
+    peer = {
+        "task": "mountaincar",
+        "method": "sac",
+        "seed": 0,
+        "budget": 60000,
+        "steps": [999 * (i + 1) for i in range(60)],
+        "episode_return": [-30.0] * 5 + [93.0] * 55,
+        "hyperparameters": "zoo",
+    }
+    (tmp_path / "rl_peers_zoo.json").write_text(
+        json.dumps(
+            {
+                "command": "python bench/bench_rl_peers.py --hyperparameters zoo",
+                "date": "2026-01-02",
+                "machine": "x",
+                "runs": {"mountaincar/sac/0": peer},
+            }
+        )
+    )
+    m, result = _run("pg-gym")
+    row = next(r for r in result.tables[0].rows if r[1] == "sac (zoo)")
+    assert "zoo hyperparameters" in row[2] and "2026-01-02" in row[2]
+    assert row[6] == "14,985 (1/1 seeds)"  # the 10-episode running mean reaches 90
+    zoo = next(c for c in result.comparisons if c.quantity.startswith("mountaincar: SAC"))
+    assert zoo.agrees is True  # 93 against the zoo's 94.7 after 50k
+    side = result.tables[1]
+    assert side.columns[2:4] == ["pendulum-swingup (to -200)", "pendulum-swingup (to -400)"]
+    assert [r[:2] for r in side.rows] == [
+        ["mc, 0k steps", "npml"],
+        ["sac (zoo)", "stable-baselines3"],
+    ]
+    assert side.rows[1][2] == "—" and side.rows[1][4] == "14,985 (1/1 seeds)"
     run["mean_return"] = [-1500.0, -900.0, -700.0]  # never reaches it: said so
     (tmp_path / "rl_learning.json").write_text(
         json.dumps({"command": "c", "date": "d", "machine": "x", "runs": {"a": run}})
     )
     m, result = _run("pg-gym")
-    assert result.tables[0].rows[0][6] == "not within 600 steps"
-    assert result.tables[1].rows[0][:4] == ["npml", "rl_learning.json", "d", "c"]
+    assert result.tables[0].rows[0][6] == "not within 600 steps (0/1 seeds)"
+    assert result.tables[2].rows[0][:4] == ["npml", "rl_learning.json", "d", "c"]
 
 
 def test_manifold_maze():

@@ -1242,15 +1242,27 @@ def _load(pattern: str) -> list[dict]:
     return out
 
 
+#: Pendulum swing-up's -200 (the issue's target) lies above the best return possible from
+#: hanging down (about -300, :func:`_swingup_optimum`): -400 is the second threshold there.
+_EXTRA_THRESHOLDS = {"pendulum-swingup": (-400.0,)}
+
+
+def _thresholds(task: str) -> tuple[float, ...]:
+    from ..rl.tasks import TASKS
+
+    return (TASKS[task].solved_at, *_EXTRA_THRESHOLDS.get(task, ()))
+
+
 @experiment(
     "rl",
     "pg-gym",
     title="Learning on gymnasium tasks: npml's GP-based policy gradients beside "
-    "stable-baselines3 PPO and SAC",
+    "stable-baselines3 PPO, SAC and DQN",
     reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
     "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
-    "MountainCarContinuous and CartPole, and environment steps to reach -200 / 90 / 475, "
-    "from bench/bench_rl.py and bench/bench_rl_peers.py (too long for the page's budget).",
+    "MountainCarContinuous, CartPole and the simulated WAM's reaching task, and environment "
+    "steps to reach -200 / 90 / 475 / -10, from bench/bench_rl.py and bench/bench_rl_peers.py "
+    "(too long for the page's budget), beside rl-baselines3-zoo's published numbers.",
 )
 def pg_gym(ctx: Context) -> dict:
     from ..rl.tasks import TASKS, first_step_reaching
@@ -1287,7 +1299,11 @@ def pg_gym(ctx: Context) -> dict:
                 }
             )
             for run in rec["runs"].values():
-                ident = (run["task"], run["method"], run["seed"], run["budget"])
+                if run["task"] not in TASKS:
+                    continue
+                # peers: SB3's defaults (files before --hyperparameters) or the zoo's
+                hp = None if label == "npml" else run.get("hyperparameters", "default")
+                ident = (label, hp, run["task"], run["method"], run["seed"], run["budget"])
                 if ident in seen:  # the same run in two results files: count it once
                     continue
                 seen.add(ident)
@@ -1295,7 +1311,11 @@ def pg_gym(ctx: Context) -> dict:
                 hit = first_step_reaching(
                     run["steps"], run[key], TASKS[run["task"]].solved_at, window
                 )
-                method = run["method"]
+                hits = {
+                    f"{thr:g}": first_step_reaching(run["steps"], run[key], thr, window)
+                    for thr in _thresholds(run["task"])
+                }
+                method = run["method"] if hp is None else f"{run['method']} ({hp})"
                 if run["budget"] != TASKS[run["task"]].total_steps:
                     method = f"{method}, {run['budget'] // 1000}k steps"
                 curves.setdefault((run["task"], method), []).append(
@@ -1303,21 +1323,153 @@ def pg_gym(ctx: Context) -> dict:
                         "steps": run["steps"],
                         "ret": run[key],
                         "hit": hit,
+                        "hits": hits,
                         "budget": run["budget"],
                         "source": label,
                         "file": path.name,
+                        "date": str(rec.get("date")),
+                        "algo": run["method"],
+                        "hyperparameters": hp,
                     }
                 )
     out["runs"] = [{"task": t, "method": mth, "runs": v} for (t, mth), v in curves.items()]
+    if any(t == "wam-reach" for t, _ in curves):
+        # the WAM task's oracle: a hand-tuned Jacobian-transpose PD controller and zero
+        # torque (deterministic, 10 seeded episodes, about 2 s)
+        from ..rl.tasks import wam_reach_reference
+
+        out["wam_reference"] = wam_reach_reference(10)
+    if any(t == "pendulum-swingup" for t, _ in curves):
+        # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
+        out["swingup_optimum"] = _swingup_optimum(*((101, 81, 9) if ctx.quick else (151, 121, 11)))
     return out
 
+
+def _swingup_optimum(n_theta: int, n_vel: int, n_torque: int, n_episodes: int = 5) -> dict:
+    """The best return of Pendulum swing-up from hanging down: the oracle of its threshold.
+
+    Finite-horizon dynamic programming (200 steps, Pendulum-v1's dynamics and reward) on a
+    periodic ``n_theta`` x ``n_vel`` grid of (angle, velocity) with bilinear interpolation and
+    ``n_torque`` torques in [-2, 2]; then the greedy policy of those values is run in
+    ``npml/PendulumSwingUp-v0`` itself, an *achieved* return (a lower bound on the optimum).
+    """
+    import gymnasium as gym
+
+    from .. import envs  # noqa: F401
+
+    th = np.linspace(-np.pi, np.pi, n_theta, endpoint=False)
+    vel = np.linspace(-8.0, 8.0, n_vel)
+    torques = np.linspace(-2.0, 2.0, n_torque)
+    d_th, d_v = th[1] - th[0], vel[1] - vel[0]
+
+    def wrap(t):
+        return (t + np.pi) % (2 * np.pi) - np.pi
+
+    def step(t, v, u):  # Pendulum-v1: g = 10, m = l = 1, dt = 0.05, |v| <= 8
+        v2 = np.clip(v + (15.0 * np.sin(t) + 3.0 * u) * 0.05, -8.0, 8.0)
+        return t + v2 * 0.05, v2
+
+    def cost(t, v, u):
+        return wrap(t) ** 2 + 0.1 * v**2 + 0.001 * u**2
+
+    def interp(V, t, v):
+        x = (wrap(t) + np.pi) / d_th
+        i0 = np.floor(x).astype(int)
+        fx = x - i0
+        i0 %= n_theta
+        i1 = (i0 + 1) % n_theta
+        y = np.clip((v + 8.0) / d_v, 0.0, n_vel - 1 - 1e-9)
+        j0 = np.floor(y).astype(int)
+        fy = y - j0
+        j1 = np.minimum(j0 + 1, n_vel - 1)
+        return (
+            (1 - fx) * (1 - fy) * V[i0, j0]
+            + fx * (1 - fy) * V[i1, j0]
+            + (1 - fx) * fy * V[i0, j1]
+            + fx * fy * V[i1, j1]
+        )
+
+    T, W = np.meshgrid(th, vel, indexing="ij")
+    nexts = [step(T, W, u) for u in torques]
+    rewards = [-cost(T, W, u) for u in torques]
+    values = [np.zeros_like(T)]  # values[k]: best return of the last k steps
+    for _ in range(200):
+        V = values[-1]
+        values.append(np.max([r + interp(V, *nx) for r, nx in zip(rewards, nexts, strict=True)], 0))
+    env = gym.make("npml/PendulumSwingUp-v0")
+    achieved = []
+    for seed in range(n_episodes):
+        env.reset(seed=seed)
+        total = 0.0
+        for k in range(200):
+            t, v = env.unwrapped.state
+            q = [-cost(t, v, u) + float(interp(values[199 - k], *step(t, v, u))) for u in torques]
+            total += float(env.step(np.array([torques[int(np.argmax(q))]]))[1])
+        achieved.append(total)
+    env.close()
+    return {
+        "dp_value": float(interp(values[200], np.pi, 0.0)),
+        "greedy_return": float(np.mean(achieved)),
+        "grid": [n_theta, n_vel, n_torque],
+    }
+
+
+#: rl-baselines3-zoo's benchmark table (deterministic evaluation of the final policy, random
+#: starts on Pendulum-v1): (task, algorithm) -> (training steps, return, tolerance).  The
+#: tolerance is the table's spread where REFERENCE gives one, else 10% of the return.
+_ZOO_TABLE = {
+    ("pendulum-swingup", "sac"): (20_000, -157.0, 89.0),
+    ("pendulum-swingup", "ppo"): (100_000, -172.0, 17.2),
+    ("mountaincar", "sac"): (50_000, 94.7, 9.5),
+    ("mountaincar", "ppo"): (20_000, 88.3, 8.8),
+    ("cartpole", "ppo"): (100_000, 500.0, 50.0),
+    ("cartpole", "dqn"): (50_000, 500.0, 50.0),
+}
 
 _REFERENCE = {
     "pendulum-swingup": "rl-baselines3-zoo, Pendulum-v1 (random starts): SAC −157 after "
     "20k steps, PPO −172 after 100k",
     "mountaincar": "rl-baselines3-zoo: SAC 94.7 after 50k steps, PPO 88.3 after 20k",
     "cartpole": "rl-baselines3-zoo: PPO 500 after 100k steps, DQN 500 after 50k",
+    "wam-reach": "no published number (npml's simulated WAM); oracle: a hand-tuned "
+    "Jacobian-transpose PD controller",
 }
+
+
+def _smoothed(r: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A run's curve: npml's per-iteration means as they are, a peer's episode returns as
+    the running mean of 10 episodes (fewer at the start)."""
+    st, y = np.asarray(r["steps"], float), np.asarray(r["ret"], float)
+    if r["source"] != "npml" and len(y):
+        c = np.cumsum(y)
+        n = np.arange(1, len(y) + 1)
+        run = c / n
+        run[10:] = (c[10:] - c[:-10]) / 10
+        y = run
+    return st, y
+
+
+def _at_step(r: dict, step: float) -> float:
+    """A run's (smoothed) return at the last point at or before ``step``."""
+    st, y = _smoothed(r)
+    i = np.searchsorted(st, step, side="right") - 1
+    return float(y[i]) if i >= 0 else float("nan")
+
+
+def _reach_text(runs: list[dict], threshold: str | None = None) -> str:
+    hits = [
+        h
+        for r in runs
+        if (h := (r["hit"] if threshold is None else r.get("hits", {}).get(threshold))) is not None
+    ]
+    if len(hits) * 2 > len(runs):  # the median run reached it
+        return f"{np.median(hits):,.0f} ({len(hits)}/{len(runs)} seeds)"
+    if hits:
+        return (
+            f"{len(hits)} of {len(runs)} seeds, by {max(hits):,.0f}; median run: not within "
+            f"{runs[0]['budget']:,}"
+        )
+    return f"not within {runs[0]['budget']:,} steps (0/{len(runs)} seeds)"
 
 
 @pg_gym.render
@@ -1344,7 +1496,7 @@ def _(m: dict, ctx: Context) -> Result:
         )
     tasks = [t for t in TASKS if any(r["task"] == t for r in m["runs"])]
     fig, axes = plt.subplots(
-        1, len(tasks), figsize=(5 * len(tasks), 4.2), layout="constrained", squeeze=False
+        1, len(tasks), figsize=(5 * len(tasks), 4.6), layout="constrained", squeeze=False
     )
     rows = []
     for ax, task in zip(axes[0], tasks, strict=True):
@@ -1355,36 +1507,31 @@ def _(m: dict, ctx: Context) -> Result:
             budget = runs[0]["budget"]
             grid = np.linspace(0, budget, 41)[1:]
             # each run's curve on a common step grid (last value so far)
-            Y = []
-            for r in runs:
-                st, y = np.asarray(r["steps"], float), np.asarray(r["ret"], float)
-                if runs[0]["source"] != "npml" and len(y) >= 10:
-                    y = np.convolve(y, np.ones(10) / 10, mode="full")[: len(y)]
-                    y[:9] = np.cumsum(np.asarray(r["ret"][:9], float)) / np.arange(1, 10)
-                idx = np.searchsorted(st, grid, side="right") - 1
-                Y.append(np.where(idx >= 0, y[np.maximum(idx, 0)], np.nan))
-            Y = np.array(Y)
-            name = f"{entry['method']} ({runs[0]['source']})"
+            Y = np.array([[_at_step(r, g) for g in grid] for r in runs])
+            first = runs[0]
+            name = f"{entry['method']} ({'npml' if first['source'] == 'npml' else 'SB3'})"
             with warnings.catch_warnings():  # grid points before a run's first episode
                 warnings.simplefilter("ignore", RuntimeWarning)
                 med = np.nanmedian(Y, 0)
                 lo, hi = np.nanpercentile(Y, 25, 0), np.nanpercentile(Y, 75, 0)
                 best = float(np.nanmax(med))
-            ax.plot(grid, med, label=name)
+            ax.plot(grid, med, label=name, ls="-" if first["source"] == "npml" else "--")
             ax.fill_between(grid, lo, hi, alpha=0.12)
             hits = [r["hit"] for r in runs if r["hit"] is not None]
             final = [np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs]
-            if len(hits) * 2 > len(runs):  # the median run reached it
-                reach = f"{np.median(hits):,.0f}"
-            elif hits:
-                reach = f"{len(hits)} of {len(runs)} runs, by {max(hits):,.0f}"
+            reach = _reach_text(runs)
+            if first["source"] == "npml":
+                source = f"npml ({first['file']})"
             else:
-                reach = f"not within {budget:,} steps"
+                source = (
+                    f"stable-baselines3, {first['hyperparameters']} hyperparameters, measured "
+                    f"by bench/bench_rl_peers.py on {first['date']} ({first['file']})"
+                )
             rows.append(
                 [
                     task,
                     entry["method"],
-                    f"{runs[0]['source']} ({runs[0]['file']})",
+                    source,
                     len(runs),
                     budget,
                     f"{len(hits)}/{len(runs)}",
@@ -1393,7 +1540,10 @@ def _(m: dict, ctx: Context) -> Result:
                     best,
                 ]
             )
-        ax.axhline(TASKS[task].solved_at, color="k", ls="--", lw=0.8, label="threshold")
+        ax.axhline(TASKS[task].solved_at, color="k", ls=":", lw=0.8, label="threshold")
+        if task == "wam-reach" and "wam_reference" in m:
+            ax.axhline(m["wam_reference"]["pd"], color="g", ls=":", lw=0.8, label="PD oracle")
+            ax.axhline(m["wam_reference"]["zero"], color="r", ls=":", lw=0.8, label="zero torque")
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("return (median, quartiles)")
@@ -1406,11 +1556,38 @@ def _(m: dict, ctx: Context) -> Result:
         else:
             labels.append(f"{label}: measured by `{s['command']}` on {s['date']} ({s['machine']})")
     comps = []
+    verdicts = []
     for task in tasks:
         ours = [r for r in rows if r[0] == task and r[2].startswith("npml")]
         peers = [r for r in rows if r[0] == task and not r[2].startswith("npml")]
         best_ours = max((r[7] for r in ours), default=float("nan"))
         best_peer = max((r[7] for r in peers), default=float("nan"))
+        top_ours = max(ours, key=lambda r: r[7], default=None)
+        top_peer = max(peers, key=lambda r: r[7], default=None)
+        if ours and peers:
+            # "far": the best npml method closes less than half the gap from the zero-
+            # learning start (the first point of its curve) to the best peer
+            start = float(
+                np.median(
+                    [
+                        _smoothed(r)[1][0]
+                        for e in m["runs"]
+                        if e["task"] == task and e["method"] == top_ours[1]
+                        for r in e["runs"]
+                    ]
+                )
+            )
+            gap = best_peer - start
+            far = gap > 0 and (best_ours - start) < 0.5 * gap
+            verdicts.append(
+                f"{task}: best npml ({top_ours[1]}) {best_ours:.0f} against best peer "
+                f"({top_peer[1]}) {best_peer:.0f} — "
+                + (
+                    "npml is far behind the peer"
+                    if far
+                    else ("npml is ahead of the peer" if best_ours >= best_peer else "close")
+                )
+            )
         comps.append(
             Comparison(
                 f"{task}: final return, best npml method against best peer",
@@ -1420,7 +1597,7 @@ def _(m: dict, ctx: Context) -> Result:
                 + " (same environment; budgets in the table)",
                 None,
                 "Not like-for-like with the zoo numbers (deterministic evaluation, tuned "
-                "hyperparameters, other budgets); ours are training-episode returns.",
+                "budgets, random starts on Pendulum-v1); ours are training-episode returns.",
             )
         )
         solved = [r for r in ours if not r[5].startswith("0/")]
@@ -1438,11 +1615,116 @@ def _(m: dict, ctx: Context) -> Result:
                 "with likelihood-ratio gradients); the peers' rows show what the budget allows.",
             )
         )
+    # our peer measurements against the zoo's published numbers, at the zoo's budget
+    for entry in m["runs"]:
+        runs = entry["runs"]
+        r0 = runs[0]
+        if r0["source"] == "npml" or r0["hyperparameters"] != "zoo":
+            continue
+        ref = _ZOO_TABLE.get((entry["task"], r0["algo"]))
+        if ref is None:
+            continue
+        steps, value, tol = ref
+        what = f"{entry['task']}: {r0['algo'].upper()} (zoo hyperparameters) after {steps:,} steps"
+        zoo = f"rl-baselines3-zoo {value:g} after {steps:,} steps (deterministic evaluation)"
+        if r0["budget"] < steps:
+            last = float(np.median([_at_step(r, r0["budget"]) for r in runs]))
+            comps.append(
+                Comparison(
+                    what,
+                    zoo,
+                    f"ours {last:.1f} after {r0['budget']:,} (npml's budget; median of "
+                    f"{len(runs)} seeds)",
+                    None,
+                    "Our budget is shorter than the zoo's: no like-for-like number.",
+                )
+            )
+            continue
+        ours = float(np.median([_at_step(r, steps) for r in runs]))
+        if entry["task"] == "pendulum-swingup":
+            # the zoo starts Pendulum-v1 anywhere; from hanging down the bar is the optimum
+            opt = m.get("swingup_optimum", {}).get("greedy_return", float("nan"))
+            comps.append(
+                Comparison.judged(
+                    what + ", from hanging down",
+                    zoo + " from random starts: not the same start; judged against the "
+                    f"swing-up optimum {opt:.0f} (dynamic programming) instead",
+                    f"ours {ours:.1f} (median of {len(runs)} seeds, running mean of 10 "
+                    "training episodes)",
+                    ours >= 1.25 * opt,
+                    if_agrees="Within 25% of the best return possible from hanging down, as "
+                    "the zoo's number is near-optimal from random starts: the peer is set up "
+                    "as the zoo intends.",
+                    if_differs="More than 25% below the best return possible from hanging "
+                    "down: our peer does worse than the zoo's near-optimal number suggests.",
+                )
+            )
+            continue
+        comps.append(
+            Comparison.judged(
+                what,
+                zoo,
+                f"ours {ours:.1f} (median of {len(runs)} seeds, running mean of 10 training "
+                "episodes)",
+                ours >= value - tol,
+                if_agrees=f"Our measured peer is within {tol:g} of the zoo's number or better, "
+                "so the peer rows are a fair stand-in for the published setting.",
+                if_differs=f"Our measured peer is more than {tol:g} below the zoo's number "
+                "(training episodes with exploration, and on Pendulum a start hanging down, "
+                "are harder than the zoo's deterministic evaluation from random starts).",
+            )
+        )
+    if "swingup_optimum" in m:
+        opt = m["swingup_optimum"]
+        comps.append(
+            Comparison.judged(
+                "pendulum-swingup: the target -200 can be reached from hanging down",
+                "issue 12's goal: env steps to reach -200 on Pendulum swing-up",
+                f"best return possible: dynamic programming {opt['dp_value']:.0f} on a "
+                f"{opt['grid'][0]} x {opt['grid'][1]} grid with {opt['grid'][2]} torques, "
+                f"its greedy policy achieves {opt['greedy_return']:.0f} in the environment",
+                max(opt["dp_value"], opt["greedy_return"]) >= -200,
+                if_agrees="-200 is within reach from hanging down.",
+                if_differs="-200 lies above the best return possible from hanging down (the "
+                "pendulum must swing several times at torque 2 before it is up): 'not within "
+                "N steps' at -200 says nothing about a method; the -400 column compares them.",
+            )
+        )
+    if "wam_reference" in m:
+        ref = m["wam_reference"]
+        ours = [r for r in rows if r[0] == "wam-reach" and r[2].startswith("npml")]
+        best = max((r[7] for r in ours), default=float("nan"))
+        comps.append(
+            Comparison.judged(
+                "wam-reach: npml's best learner against zero torque (the arm holding still)",
+                f"oracle: Jacobian-transpose PD {ref['pd']:.1f} (final distance "
+                f"{1000 * ref['pd_final_distance']:.1f} mm), zero torque {ref['zero']:.1f}",
+                f"npml {best:.1f} (median final training return)",
+                best > ref["zero"],
+                if_agrees="The learner improves on holding still, though its training "
+                "returns (with exploration noise) stay well below the PD controller's.",
+                if_differs="The learner does not beat holding still within the budget: its "
+                "exploration noise costs more than its learned torques gain (the PD row shows "
+                "the task can be solved by a policy in the learner's class).",
+            )
+        )
+    # steps to reach each threshold, one row per method, tasks side by side
+    cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
+    methods: dict = {}
+    for entry in m["runs"]:
+        src_name = "npml" if entry["runs"][0]["source"] == "npml" else "stable-baselines3"
+        cells = methods.setdefault((entry["method"], src_name), {})
+        for t, thr in cols:
+            if entry["task"] == t:
+                cells[(t, thr)] = _reach_text(entry["runs"], thr)
+    side = [[mth, s] + [cells.get(c, "—") for c in cols] for (mth, s), cells in methods.items()]
     return Result(
         summary=(
             "Learning curves from the benchmark scripts. "
             + "; ".join(labels)
-            + ". (A cached page keeps the files it read; --no-cache re-reads them.)"
+            + ". "
+            + ("; ".join(verdicts) + ". " if verdicts else "")
+            + "(A cached page keeps the files it read; --no-cache re-reads them.)"
         ),
         figures={"pg_gym": fig},
         tables=[
@@ -1461,10 +1743,27 @@ def _(m: dict, ctx: Context) -> Result:
                 ],
                 rows,
                 note="Thresholds: -200 on Pendulum swing-up (from hanging down), 90 on "
-                "MountainCarContinuous, 475 on CartPole. npml: mean return of each "
-                "iteration's training episodes; stable-baselines3: running mean of 10 "
-                "training episodes (default hyperparameters). A task with no peer row had no "
-                "peer run in bench/results.",
+                "MountainCarContinuous, 475 on CartPole, -10 on WAMReach (twice the return of "
+                "the hand-tuned PD controller). npml: mean return of each iteration's training "
+                "episodes; stable-baselines3: running mean of 10 training episodes, with SB3's "
+                "default or rl-baselines3-zoo's tuned hyperparameters as labelled. A task with "
+                "no peer row had no peer run in bench/results.",
+            ),
+            Table(
+                "Environment steps to reach the threshold, tasks side by side",
+                ["method", "source"] + [f"{t} (to {thr})" for t, thr in cols],
+                side,
+                note="Median over seeds of the first step at which the (smoothed) training "
+                "return reaches the threshold; 'not within N' where the median seed never "
+                "does; '—': not run on that task. Pendulum swing-up: -200 is above the best "
+                "return possible from hanging down (dynamic programming: "
+                + (
+                    f"{m['swingup_optimum']['dp_value']:.0f}, its greedy policy achieves "
+                    f"{m['swingup_optimum']['greedy_return']:.0f} in the environment"
+                    if "swingup_optimum" in m
+                    else "not computed"
+                )
+                + "), so no method can reach it; -400 compares the methods.",
             ),
             Table(
                 "Results files read (each measured by the command shown, on the date shown)",
@@ -1481,7 +1780,7 @@ def _(m: dict, ctx: Context) -> Result:
                     for f in m.get("files", [])
                 ],
                 note="A results file with fewer runs than its command's --seeds holds the "
-                "runs that finished (the peers' runs take 3-45 minutes each on this machine).",
+                "runs that finished (a peer's run takes 1-45 minutes on this machine).",
             ),
         ],
         comparisons=comps,
