@@ -15,9 +15,12 @@ MountainCar, and shortest-path values of a maze with a wall.  Experiments:
   gradient estimates against the exact gradient, by number of roll-outs and return noise.
 * ``pg-learning`` (§2.1-2.2, eqs. 1-4): learning curves on the linear-quadratic oracle.
 * ``gibbs-exploration`` (§2.2.1, eq. 2): the exact value of the actions Gibbs exploration picks.
-* ``pg-gym`` (§2.2 on gymnasium tasks, peers): learning curves measured by
-  ``bench/bench_rl.py`` and stable-baselines3 by ``bench/bench_rl_peers.py`` (too long for
-  the page's time budget: the page reads their results files, with date and command).
+* ``pg-gym`` (§2.2 on gymnasium tasks and the simulated WAM, peers): learning curves measured
+  by ``bench/bench_rl.py`` and stable-baselines3 (SB3 defaults or rl-baselines3-zoo's tuned
+  settings) by ``bench/bench_rl_peers.py`` (too long for the page's time budget: the page
+  reads their results files, with date and command), steps to each threshold side by side,
+  and two oracles computed here: the best swing-up return from hanging down (dynamic
+  programming) and a Jacobian-transpose PD controller on WAMReach.
 * ``manifold-maze`` (§2.3, eqs. 5-6): the shortest-path GP against the Euclidean GP on a
   value function with a wall; ``maze-online``: the graph grown on line with temporal edges
   and both new-point rules, its features inside kernel-based Q-iteration (and LSPI) on
@@ -1520,12 +1523,14 @@ def _(m: dict, ctx: Context) -> Result:
             hits = [r["hit"] for r in runs if r["hit"] is not None]
             final = [np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs]
             reach = _reach_text(runs)
+            files = ", ".join(sorted({r["file"] for r in runs}))
             if first["source"] == "npml":
-                source = f"npml ({first['file']})"
+                source = f"npml ({files})"
             else:
+                dates = ", ".join(sorted({r["date"] for r in runs}))
                 source = (
                     f"stable-baselines3, {first['hyperparameters']} hyperparameters, measured "
-                    f"by bench/bench_rl_peers.py on {first['date']} ({first['file']})"
+                    f"by bench/bench_rl_peers.py on {dates} ({files})"
                 )
             rows.append(
                 [
@@ -1611,7 +1616,7 @@ def _(m: dict, ctx: Context) -> Result:
                 + (", ".join(f"{r[1]} {r[5]} (best {r[8]:.0f})" for r in peers) or "absent"),
                 bool(solved),
                 if_agrees="At least one npml method reaches the threshold within the budget.",
-                if_differs="No npml method reaches it within the budget (linear-in-RBF policies "
+                if_differs="No npml method reaches it within the budget (linear-in-features policies "
                 "with likelihood-ratio gradients); the peers' rows show what the budget allows.",
             )
         )
