@@ -112,14 +112,14 @@ if HAVE_NUMBA:
         return d1 > d2 or (d1 == d2 and i1 > i2)
 
     @njit(inline="always")
-    def heap_replace_top(hd, hi, k, d, idx):
-        """Replace the largest pair of the max-heap ``(hd, hi)[:k]`` by ``(d, idx)``."""
+    def _sift_down(hd, hi, n, d, idx):
+        """Put ``(d, idx)`` at the root of the max-heap ``(hd, hi)[:n]`` and sift it down."""
         pos = 0
         while True:
             c = 2 * pos + 1
-            if c >= k:
+            if c >= n:
                 break
-            if c + 1 < k and _after(hd[c + 1], hi[c + 1], hd[c], hi[c]):
+            if c + 1 < n and _after(hd[c + 1], hi[c + 1], hd[c], hi[c]):
                 c += 1
             if not _after(hd[c], hi[c], d, idx):
                 break
@@ -130,25 +130,17 @@ if HAVE_NUMBA:
         hi[pos] = idx
 
     @njit(inline="always")
+    def heap_replace_top(hd, hi, k, d, idx):
+        """Replace the largest pair of the max-heap ``(hd, hi)[:k]`` by ``(d, idx)``."""
+        _sift_down(hd, hi, k, d, idx)
+
+    @njit(inline="always")
     def heap_sort(hd, hi, k):
         """Sort a max-heap in place into ascending (distance, id) order."""
         for end in range(k - 1, 0, -1):
             d, idx = hd[end], hi[end]
             hd[end], hi[end] = hd[0], hi[0]
-            pos = 0
-            while True:
-                c = 2 * pos + 1
-                if c >= end:
-                    break
-                if c + 1 < end and _after(hd[c + 1], hi[c + 1], hd[c], hi[c]):
-                    c += 1
-                if not _after(hd[c], hi[c], d, idx):
-                    break
-                hd[pos] = hd[c]
-                hi[pos] = hi[c]
-                pos = c
-            hd[pos] = d
-            hi[pos] = idx
+            _sift_down(hd, hi, end, d, idx)
 
     @njit(inline="always")
     def code_distance(db, i, q, j):
