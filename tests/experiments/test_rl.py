@@ -173,3 +173,35 @@ def test_maze_online_solves_the_maze_with_the_graph_and_checks_the_oracle():
     assert eu_wide[8] <= 0.3  # the wide Euclidean kernel leaks value through the wall
     assert graph[4] > 0.95  # the learned value follows the exact one
     assert [c.agrees for c in result.comparisons] == [True, True]
+
+
+def test_pg_gym_verdict_against_peers_is_chosen_by_the_numbers():
+    from npml.experiments.rl import _versus_peers
+
+    def entry(method, source, hits, budget):
+        runs = [{"hits": {"-200": None, "-400": hits}, "budget": budget, "source": source}]
+        return {"task": "pendulum-swingup", "method": method, "runs": runs}
+
+    ours = [["pendulum-swingup", "mc", "npml", 1, 0, "0/1", "", -900.0, -900.0]]
+    peers = [["pendulum-swingup", "sac", "sb3", 1, 0, "1/1", "", -350.0, -350.0]]
+    far = _versus_peers(
+        [entry("mc", "npml", None, 200_000), entry("sac", "sb3", 5_000, 20_000)],
+        "pendulum-swingup",
+        ours,
+        peers,
+    )
+    assert "far behind" in far and "40x" in far
+    near = _versus_peers(
+        [entry("mc", "npml", 10_000, 200_000), entry("sac", "sb3", 5_000, 20_000)],
+        "pendulum-swingup",
+        ours,
+        peers,
+    )
+    assert "needs 2.0x the steps" in near
+    none = _versus_peers(
+        [entry("mc", "npml", None, 200_000), entry("sac", "sb3", None, 20_000)],
+        "pendulum-swingup",
+        ours,
+        peers,
+    )
+    assert none.endswith("npml behind")

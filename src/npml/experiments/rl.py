@@ -1475,6 +1475,57 @@ def _reach_text(runs: list[dict], threshold: str | None = None) -> str:
     return f"not within {runs[0]['budget']:,} steps (0/{len(runs)} seeds)"
 
 
+def _median_hit(runs: list[dict], threshold: str) -> float | None:
+    """Median first step reaching ``threshold`` when most seeds reach it, else None."""
+    hits = [r.get("hits", {}).get(threshold) for r in runs]
+    hits = [h for h in hits if h is not None]
+    return float(np.median(hits)) if len(hits) * 2 > len(runs) else None
+
+
+def _versus_peers(entries: list[dict], task: str, ours: list, peers: list) -> str:
+    """One sentence comparing npml's methods with the peers on ``task``, chosen by the
+    numbers: steps to the first threshold a peer reaches, else final returns."""
+    for thr in (f"{t:g}" for t in _thresholds(task)):
+        best: dict = {}
+        for e in entries:
+            if e["task"] != task:
+                continue
+            side = "npml" if e["runs"][0]["source"] == "npml" else "peer"
+            hit = _median_hit(e["runs"], thr)
+            budget = max(r["budget"] for r in e["runs"])
+            cur = best.get(side)
+            if hit is not None and (cur is None or cur[1] is None or hit < cur[1]):
+                best[side] = (e["method"], hit, budget)
+            elif hit is None and (cur is None or (cur[1] is None and budget > cur[2])):
+                best[side] = (e["method"], None, budget)
+        peer, npml = best.get("peer"), best.get("npml")
+        if peer is None or peer[1] is None or npml is None:
+            continue
+        if npml[1] is None:
+            return (
+                f"{task}: {peer[0]} reaches {thr} after {peer[1]:,.0f} steps (median seed); no "
+                f"npml method does within {npml[2]:,} steps ({npml[2] / peer[1]:.0f}x as many) "
+                "— npml is far behind the peers"
+            )
+        ratio = npml[1] / peer[1]
+        return (
+            f"{task}: {npml[0]} (npml) reaches {thr} after {npml[1]:,.0f} steps, {peer[0]} after "
+            f"{peer[1]:,.0f} ("
+            + (
+                f"npml needs {ratio:.1f}x the steps)"
+                if ratio > 1
+                else f"npml is {1 / ratio:.1f}x faster)"
+            )
+        )
+    top_ours = max(ours, key=lambda r: r[7])
+    top_peer = max(peers, key=lambda r: r[7])
+    return (
+        f"{task}: no peer reaches a threshold; final return: best npml ({top_ours[1]}) "
+        f"{top_ours[7]:.0f}, best peer ({top_peer[1]}) {top_peer[7]:.0f} — npml "
+        + ("ahead" if top_ours[7] >= top_peer[7] else "behind")
+    )
+
+
 @pg_gym.render
 def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
@@ -1567,32 +1618,8 @@ def _(m: dict, ctx: Context) -> Result:
         peers = [r for r in rows if r[0] == task and not r[2].startswith("npml")]
         best_ours = max((r[7] for r in ours), default=float("nan"))
         best_peer = max((r[7] for r in peers), default=float("nan"))
-        top_ours = max(ours, key=lambda r: r[7], default=None)
-        top_peer = max(peers, key=lambda r: r[7], default=None)
         if ours and peers:
-            # "far": the best npml method closes less than half the gap from the zero-
-            # learning start (the first point of its curve) to the best peer
-            start = float(
-                np.median(
-                    [
-                        _smoothed(r)[1][0]
-                        for e in m["runs"]
-                        if e["task"] == task and e["method"] == top_ours[1]
-                        for r in e["runs"]
-                    ]
-                )
-            )
-            gap = best_peer - start
-            far = gap > 0 and (best_ours - start) < 0.5 * gap
-            verdicts.append(
-                f"{task}: best npml ({top_ours[1]}) {best_ours:.0f} against best peer "
-                f"({top_peer[1]}) {best_peer:.0f} — "
-                + (
-                    "npml is far behind the peer"
-                    if far
-                    else ("npml is ahead of the peer" if best_ours >= best_peer else "close")
-                )
-            )
+            verdicts.append(_versus_peers(m["runs"], task, ours, peers))
         comps.append(
             Comparison(
                 f"{task}: final return, best npml method against best peer",
@@ -1616,8 +1643,9 @@ def _(m: dict, ctx: Context) -> Result:
                 + (", ".join(f"{r[1]} {r[5]} (best {r[8]:.0f})" for r in peers) or "absent"),
                 bool(solved),
                 if_agrees="At least one npml method reaches the threshold within the budget.",
-                if_differs="No npml method reaches it within the budget (linear-in-features policies "
-                "with likelihood-ratio gradients); the peers' rows show what the budget allows.",
+                if_differs="No npml method reaches it within the budget (linear-in-features "
+                "policies with likelihood-ratio gradients); the peers' rows show what the budget "
+                "allows.",
             )
         )
     # our peer measurements against the zoo's published numbers, at the zoo's budget
