@@ -1505,7 +1505,11 @@ def _versus_peers(entries: list[dict], task: str, ours: list, peers: list) -> st
             return (
                 f"{task}: {peer[0]} reaches {thr} after {peer[1]:,.0f} steps (median seed); no "
                 f"npml method does within {npml[2]:,} steps ({npml[2] / peer[1]:.0f}x as many) "
-                "— npml is far behind the peers"
+                + (
+                    "— npml is far behind the peers"
+                    if npml[2] >= 5 * peer[1]
+                    else "— npml is behind"
+                )
             )
         ratio = npml[1] / peer[1]
         return (
