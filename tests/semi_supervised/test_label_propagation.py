@@ -350,19 +350,23 @@ def test_sparse_text_like_data_propagates():
 
 
 def test_predict_uses_the_index_built_in_fit(rng, monkeypatch):
+    from scipy.spatial import cKDTree
     from sklearn.neighbors import NearestNeighbors
+
+    import npml.semi_supervised._label_propagation as lp_module
 
     X, y = make_moons(200, noise=0.05, random_state=0)
     y_part = np.full(200, -1)
     y_part[::20] = y[::20]
     lp = LabelPropagation(n_neighbors=5).fit(X, y_part)
-    assert isinstance(lp.nn_index_, NearestNeighbors)
+    assert isinstance(lp.nn_index_, cKDTree)  # dense, few features
     index = lp.nn_index_
 
-    def no_refit(self, *args, **kwargs):
+    def no_refit(*args, **kwargs):
         raise AssertionError("predict_proba must not build a neighbour index")
 
     monkeypatch.setattr(NearestNeighbors, "fit", no_refit)
+    monkeypatch.setattr(lp_module, "cKDTree", no_refit)
     P1 = lp.predict_proba(X[:30] + 0.01)
     P2 = lp.predict_proba(X[:30] + 0.01)
     assert lp.nn_index_ is index

@@ -388,8 +388,10 @@ def knn_graph(
         else:
             d2 = _pair_sq_distances(X, rows, cols)
         w = _weights(d2, weights, gamma)
-    W = sp.csr_matrix((w, (rows, cols)), shape=(n, n))
-    return W.maximum(W.T).tocsr()
+    # exactly k entries per row, in row order: CSR directly, without a COO sort
+    W = sp.csr_matrix((w, cols, np.arange(0, n * k + 1, k)), shape=(n, n))
+    W.sum_duplicates()
+    return W.maximum(W.T.tocsr()).tocsr()
 
 
 def epsilon_graph(

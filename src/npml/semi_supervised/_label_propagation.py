@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import splu
+from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neighbors import NearestNeighbors
@@ -148,14 +149,34 @@ def harmonic_solution(
             options={"SymmetricMode": True},
         )
         G = lu.solve(R)
-    else:
+    elif variant == "zhu" and cols.size > 1:
         # A direct factorisation of a large k-NN Laplacian fills in badly; CG on the SPD
-        # block with the Jacobi preconditioner needs only sparse products.
+        # block with the Jacobi preconditioner needs only sparse products.  For T = P the
+        # rows of G sum to one exactly (A 1 = W_UL 1 = R 1: a solved row's neighbours are
+        # labelled with a class of ``cols`` or solved themselves), so one column fewer is
+        # solved and the last is the complement (2 classes: half the sparse-product work).
+        G = np.empty((R.shape[0], cols.size))
+        G[:, :-1], n_iter = block_pcg(A, R[:, :-1], a, _CG_RTOL, max_iter)
+        G[:, -1] = 1.0 - G[:, :-1].sum(1)
+    else:
         G, n_iter = block_pcg(A, R, a, _CG_RTOL, max_iter)
     if variant == "zhu-ghahramani":
         G *= d[idx_U, None]  # F_U = D_U G
     F[np.ix_(solve, cols)] = G
     return F, n_iter
+
+
+def _predict_index(X, n_jobs: int):
+    """The neighbour index of the training points that ``predict`` queries.
+
+    A ``cKDTree`` (unbalanced, without compacted nodes: 0.02 s to build for 10^5 points in
+    10-D against 0.11 s for scikit-learn's KD-tree, a visible share of a 1.5 s fit) for
+    dense data of up to 16 features; scikit-learn's ``NearestNeighbors`` otherwise (brute
+    force for sparse rows).
+    """
+    if not sp.issparse(X) and X.shape[1] <= 16:
+        return cKDTree(X, balanced_tree=False, compact_nodes=False)
+    return NearestNeighbors(algorithm="brute" if sp.issparse(X) else "auto", n_jobs=n_jobs).fit(X)
 
 
 class LabelPropagation(ClassifierMixin, BaseEstimator):
@@ -209,9 +230,10 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         Iterations run: of Algorithm 2, or of conjugate gradients (1 for a direct solve).
     X_train_ : ndarray or sparse matrix of shape (n_samples, n_features)
         The training points.
-    nn_index_ : NearestNeighbors or None
+    nn_index_ : scipy.spatial.cKDTree, NearestNeighbors or None
         The neighbour index of the training points used by ``predict`` (``kernel="knn"``),
-        built once in ``fit``.
+        built once in ``fit``: a ``cKDTree`` for dense data of up to 16 features, else a
+        ``NearestNeighbors``.
     n_features_in_ : int
 
     Examples
@@ -337,11 +359,7 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         transduction[labelled] = y[labelled]
         nn_index = None
         if self.kernel == "knn":
-            # built once here, not on every predict call
-            k = min(self.n_neighbors, X.shape[0])
-            nn_index = NearestNeighbors(
-                n_neighbors=k, algorithm="brute" if sp.issparse(X) else "auto", n_jobs=n_jobs
-            ).fit(X)
+            nn_index = _predict_index(X, n_jobs)  # built once here, not on every predict
         # every fitted attribute at once: a failed fit leaves the model as it was
         self.classes_ = classes
         self.label_distributions_ = dist
@@ -404,7 +422,12 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, accept_sparse="csr", dtype=np.float64)
         if self.kernel == "knn":
-            ind = self.nn_index_.kneighbors(X, return_distance=False)
+            k = min(self.n_neighbors, self.X_train_.shape[0])
+            if hasattr(self.nn_index_, "kneighbors"):  # NearestNeighbors
+                ind = self.nn_index_.kneighbors(X, k, return_distance=False)
+            else:  # cKDTree
+                _, ind = self.nn_index_.query(X, k=k, workers=effective_n_jobs(self.n_jobs))
+                ind = ind.reshape(X.shape[0], k)
             P = self.label_distributions_[ind].sum(1)
         elif self.kernel == "rbf":
             P = rbf_graph(X, self.gamma, self.X_train_) @ self.label_distributions_
