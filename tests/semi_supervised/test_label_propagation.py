@@ -529,3 +529,65 @@ def test_block_pcg_paths_agree_on_an_ill_conditioned_system(rng):
         G, it = block_pcg(A, B, A.diagonal(), 1e-11, 5000, reorder=reorder, compiled=compiled)
         assert 0 < it < 5000
         np.testing.assert_allclose(G, ref, rtol=1e-6, atol=1e-9)
+
+
+def _check_knn_graph_against_brute_force(X, W, k):
+    """Tie-robust oracle of the symmetric k-NN graph ``max(W0, W0^T)``.
+
+    With ties the neighbour *sets* are not unique, so check what is: the k smallest
+    distances of every row of W are the brute-force k smallest (the point's own k-NN are
+    in its row, and a reverse neighbour closer than the k-th would be one of them), and
+    every other entry (i, j) of row i is a reverse edge: j's k-th distance reaches i.
+    """
+    D = X.toarray() if sp.issparse(X) else X
+    nn = NearestNeighbors(n_neighbors=k + 1, algorithm="brute").fit(D)
+    dist, _ = nn.kneighbors(D)
+    true = np.sqrt(np.maximum(((D[:, None, :] - D[None, :, :]) ** 2).sum(-1), 0.0))
+    np.fill_diagonal(true, np.inf)  # a duplicate point is a neighbour, the point itself not
+    kth = np.sort(true, 1)[:, k - 1]
+    assert (W != W.T).nnz == 0 and W.diagonal().sum() == 0
+    np.testing.assert_array_equal(W.data, 1.0)
+    for i in range(D.shape[0]):
+        cols = W[i].indices
+        d_row = np.sort(true[i, cols])
+        np.testing.assert_allclose(d_row[:k], dist[i, 1:], atol=1e-9)  # self dropped
+        extra = cols[true[i, cols] > kth[i] + 1e-9]
+        assert (true[i, extra] <= kth[extra] + 1e-9).all()
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+@pytest.mark.parametrize("kind", ["dense-kd", "dense-wide", "sparse"])
+def test_exact_knn_graph_paths_match_brute_force_with_duplicates_and_ties(rng, kind, n_jobs):
+    # integer grid coordinates: many exactly tied distances, plus duplicated rows
+    if kind == "dense-kd":  # cKDTree (up to 16 features)
+        X = rng.integers(0, 4, size=(240, 3)).astype(float)
+    elif kind == "dense-wide":  # scikit-learn's blocked brute force (> 16 features)
+        X = rng.integers(0, 2, size=(240, 20)).astype(float)
+    else:  # the inverted-index scan (with numba), else scikit-learn's sparse brute force
+        X = (rng.integers(0, 3, size=(240, 30)) * (rng.random((240, 30)) < 0.2)).astype(float)
+    X[5] = X[6]
+    X[7] = X[6]
+    if kind == "sparse":
+        X = sp.csr_matrix(X)
+    k = 6
+    W = knn_graph(X, k, algorithm="auto", n_jobs=n_jobs)
+    assert resolve_knn_algorithm("auto", 240, X.shape[1], sparse=sp.issparse(X)) == "exact"
+    _check_knn_graph_against_brute_force(X, W, k)
+
+
+def test_conjugate_gradients_with_many_classes_match_the_direct_solve(monkeypatch):
+    # T = P solves one column fewer by CG (the rows sum to one): check 10 classes and 2
+    import npml.semi_supervised._label_propagation as mod
+
+    for kind, n_classes in (("blobs", 10), ("moons-10d", 2)):
+        X, _, y_part = make_propagation_workload(kind, 1500, label_fraction=0.03, random_state=3)
+        direct = LabelPropagation(n_neighbors=8).fit(X, y_part)
+        monkeypatch.setattr(mod, "_DIRECT_MAX", 10)
+        monkeypatch.setattr(mod, "_CG_RTOL", 1e-12)
+        krylov = LabelPropagation(n_neighbors=8).fit(X, y_part)
+        monkeypatch.undo()
+        assert krylov.n_iter_ > 1 and direct.classes_.size == n_classes
+        np.testing.assert_allclose(
+            krylov.label_distributions_, direct.label_distributions_, atol=1e-9
+        )
+        np.testing.assert_allclose(krylov.label_distributions_.sum(1), 1.0, atol=1e-12)
