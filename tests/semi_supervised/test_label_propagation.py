@@ -591,3 +591,19 @@ def test_conjugate_gradients_with_many_classes_match_the_direct_solve(monkeypatc
             krylov.label_distributions_, direct.label_distributions_, atol=1e-9
         )
         np.testing.assert_allclose(krylov.label_distributions_.sum(1), 1.0, atol=1e-12)
+
+
+def test_symmetric_knn_matrix_matches_a_dense_maximum(rng):
+    from npml.semi_supervised._graphs import _symmetric_knn_matrix
+
+    n, k = 300, 7
+    cols = np.stack([rng.choice(np.delete(np.arange(n), i), k, replace=False) for i in range(n)])
+    w = rng.random((n, k))
+    D = np.zeros((n, n))
+    D[np.repeat(np.arange(n), k), cols.ravel()] = w.ravel()
+    cols0, w0 = cols.copy(), w.copy()
+    W = _symmetric_knn_matrix(cols, w)
+    assert W.has_sorted_indices and (W != W.T).nnz == 0
+    np.testing.assert_array_equal(W.toarray(), np.maximum(D, D.T))
+    np.testing.assert_array_equal(cols, cols0)  # the inputs are not sorted in place
+    np.testing.assert_array_equal(w, w0)

@@ -370,27 +370,51 @@ def knn_graph(
             method = "brute"  # the only exact search of scikit-learn for sparse rows
         nn = NearestNeighbors(n_neighbors=k + 1, algorithm=method, n_jobs=workers).fit(X)
         dist, ind = nn.kneighbors(X)
-    # Drop each point itself (not simply column 0: duplicates can come first).
-    rows = np.repeat(np.arange(n), k + 1)
-    cols = ind.ravel()
-    keep = cols != rows
-    # keep exactly k neighbours per row (a row without itself among k + 1 drops its last)
-    order = np.cumsum(keep.reshape(n, k + 1), axis=1) <= k
-    keep &= order.ravel()
-    rows, cols = rows[keep], cols[keep]
+    ar = np.arange(n)
+    if (ind[:, 0] == ar).all():
+        # the usual case: every point is its own first neighbour (indices are unique per row)
+        keep = np.s_[:, 1:]
+    else:
+        # Drop each point itself (not simply column 0: duplicates can come first), and keep
+        # exactly k neighbours per row (a row without itself among k + 1 drops its last).
+        mask = ind != ar[:, None]
+        keep = mask & (np.cumsum(mask, axis=1) <= k)
+    cols = ind[keep].reshape(n, k)
     if weights == "connectivity":
-        w = np.ones(rows.size)  # no edge lengths needed (NN-descent's cost 0.4 s at 10^5)
+        w = np.ones((n, k))  # no edge lengths needed (NN-descent's cost 0.4 s at 10^5)
     else:
         if sq_dist is not None:
-            d2 = sq_dist.ravel()[keep]
+            d2 = sq_dist[keep]
         elif dist is not None:
-            d2 = dist.ravel()[keep] ** 2
+            d2 = dist[keep] ** 2
         else:
-            d2 = _pair_sq_distances(X, rows, cols)
-        w = _weights(d2, weights, gamma)
-    # exactly k entries per row, in row order: CSR directly, without a COO sort
-    W = sp.csr_matrix((w, cols, np.arange(0, n * k + 1, k)), shape=(n, n))
-    W.sum_duplicates()
+            d2 = _pair_sq_distances(X, np.repeat(ar, k), cols.ravel())
+        w = _weights(d2, weights, gamma).reshape(n, k)
+    return _symmetric_knn_matrix(cols, w)
+
+
+def _symmetric_knn_matrix(cols: np.ndarray, w: np.ndarray) -> sp.csr_matrix:
+    """``max(W, W^T)`` of the directed k-NN matrix ``W[i, cols[i, t]] = w[i, t]``.
+
+    Parameters
+    ----------
+    cols : ndarray of int, shape (n, k)
+        Neighbours of every row, no self-loops, no column twice in a row (as the searches
+        return them; a repeat would be summed).
+    w : ndarray of float64, shape (n, k)
+        Their weights, >= 0.
+
+    Returns
+    -------
+    W : scipy.sparse.csr_matrix of shape (n, n)
+        Symmetric, with sorted indices.
+    """
+    n, k = cols.shape
+    # exactly k entries per row, in row order: CSR directly, without a COO sort (a compiled
+    # union of each row with its transpose was measured no faster: 0.08 s against 0.06-0.13 s)
+    indptr = np.arange(0, n * k + 1, k)
+    W = sp.csr_matrix((w.ravel(), cols.ravel(), indptr), shape=(n, n), copy=True)
+    W.sum_duplicates()  # in place, hence the copy
     return W.maximum(W.T.tocsr()).tocsr()
 
 

@@ -34,7 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -45,7 +45,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from ..utils import effective_n_jobs
 from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from ._graphs import KNN_ALGORITHMS, affinity_matrix, callable_affinity, rbf_graph
-from ._solvers import block_pcg
+from ._solvers import _REORDER_MIN, block_pcg
 from ._validation import check_partial_labels
 
 __all__ = ["LabelPropagation", "harmonic_solution"]
@@ -121,6 +121,17 @@ def harmonic_solution(
     if not solve.any():
         return F, 0
     idx_U = np.flatnonzero(U)[solve]
+    direct = idx_U.size <= _DIRECT_MAX
+    if not direct and idx_U.size >= _REORDER_MIN:
+        # Renumber the unknowns once, by reverse Cuthill-McKee of the whole graph restricted
+        # to them, before slicing (memory locality of the CG products; one slicing instead
+        # of slicing, then permuting the slice).
+        member = np.zeros(W.shape[0], dtype=bool)
+        member[idx_U] = True
+        order = reverse_cuthill_mckee(W, symmetric_mode=True)
+        idx_U = order[member[order]]
+    row_in_F = np.empty(W.shape[0], dtype=np.intp)
+    row_in_F[np.flatnonzero(U)] = np.arange(F.shape[0])
     idx_L = np.flatnonzero(labelled)
     cols = np.flatnonzero(present[~single].any(0))
     d = np.asarray(W.sum(1)).ravel()
@@ -136,33 +147,38 @@ def harmonic_solution(
         # s_i = sum_j P_ji over all j: the row sums of P^T on the unlabelled rows
         s = np.asarray(W_U @ (1.0 / np.where(d > 0, d, 1.0))).ravel()
         a = s * a
-    A = (sp.diags(a) - W_UU).tocsr()
     n_iter = 0
-    if A.shape[0] <= _DIRECT_MAX:
-        # A is symmetric positive definite: no pivoting, and a minimum-degree ordering of
-        # A + A^T (measured 40% faster than the default COLAMD on the digits graph, with
-        # 40% less fill).
+    if direct:
+        # A = diag(a) - W_UU is symmetric positive definite: no pivoting, and a
+        # minimum-degree ordering of A + A^T (measured 40% faster than the default COLAMD
+        # on the digits graph, with 40% less fill).
+        A = (sp.diags(a) - W_UU).tocsc()
         lu = splu(
-            A.tocsc(),
+            A,
             permc_spec="MMD_AT_PLUS_A",
             diag_pivot_thresh=0.0,
             options={"SymmetricMode": True},
         )
         G = lu.solve(R)
-    elif variant == "zhu" and cols.size > 1:
-        # A direct factorisation of a large k-NN Laplacian fills in badly; CG on the SPD
-        # block with the Jacobi preconditioner needs only sparse products.  For T = P the
-        # rows of G sum to one exactly (A 1 = W_UL 1 = R 1: a solved row's neighbours are
-        # labelled with a class of ``cols`` or solved themselves), so one column fewer is
-        # solved and the last is the complement (2 classes: half the sparse-product work).
-        G = np.empty((R.shape[0], cols.size))
-        G[:, :-1], n_iter = block_pcg(A, R[:, :-1], a, _CG_RTOL, max_iter)
-        G[:, -1] = 1.0 - G[:, :-1].sum(1)
     else:
-        G, n_iter = block_pcg(A, R, a, _CG_RTOL, max_iter)
+        # A direct factorisation of a large k-NN Laplacian fills in badly; CG on the SPD
+        # block with the Jacobi preconditioner needs only sparse products of W_UU.
+        def cg(rhs):
+            return block_pcg(W_UU, rhs, a, _CG_RTOL, max_iter, reorder=False, off_diagonal=True)
+
+        if variant == "zhu" and cols.size > 1:
+            # For T = P the rows of G sum to one exactly (A 1 = W_UL 1 = R 1: a solved
+            # row's neighbours are labelled with a class of ``cols`` or solved themselves),
+            # so one column fewer is solved and the last is the complement (2 classes: half
+            # the sparse-product work).
+            G = np.empty((R.shape[0], cols.size))
+            G[:, :-1], n_iter = cg(R[:, :-1])
+            G[:, -1] = 1.0 - G[:, :-1].sum(1)
+        else:
+            G, n_iter = cg(R)
     if variant == "zhu-ghahramani":
         G *= d[idx_U, None]  # F_U = D_U G
-    F[np.ix_(solve, cols)] = G
+    F[np.ix_(row_in_F[idx_U], cols)] = G
     return F, n_iter
 
 

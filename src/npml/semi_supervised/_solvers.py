@@ -63,6 +63,17 @@ if HAVE_NUMBA:
                 out[j] += P[i, j] * Q[i, j]
 
     @njit(cache=True, nogil=True)
+    def _shifted_column_dots(P, Q, diag, out):  # pragma: no cover - compiled
+        # Q = diag P - Q (the product of diag(d) - W from W P); out_j = p_j^T q_j
+        n, m = P.shape
+        out[:] = 0.0
+        for i in range(n):
+            for j in range(m):
+                q = diag[i] * P[i, j] - Q[i, j]
+                Q[i, j] = q
+                out[j] += P[i, j] * q
+
+    @njit(cache=True, nogil=True)
     def _residual_update(R, Q, inv, alpha, rz, rr):  # pragma: no cover - compiled
         # R -= alpha Q; rz_j = r_j^T M^{-1} r_j; rr_j = ||r_j||^2
         n, m = R.shape
@@ -85,10 +96,16 @@ if HAVE_NUMBA:
                 P[i, j] = R[i, j] * inv[i] + beta[j] * P[i, j]
 
 
-def _pcg_numba(A, B, inv, target2, maxiter):
+def _apply(A, X, shift):
+    """``A X``, or ``diag(shift) X - A X`` where A holds only the off-diagonal part."""
+    Q = A @ X
+    return Q if shift is None else shift[:, None] * X - Q
+
+
+def _pcg_numba(A, B, inv, target2, maxiter, shift):
     m = B.shape[1]
     X = B * inv[:, None]
-    R = B - A @ X
+    R = B - _apply(A, X, shift)
     P = R * inv[:, None]
     rz = np.einsum("ij,ij->j", R, P)
     rr = np.einsum("ij,ij->j", R, R)
@@ -96,7 +113,10 @@ def _pcg_numba(A, B, inv, target2, maxiter):
     it = 0
     while it < maxiter and not np.all(rr <= target2):
         Q = A @ P  # scipy's csr_matvecs: faster than every compiled loop tried
-        _column_dots(P, Q, pq)
+        if shift is None:
+            _column_dots(P, Q, pq)
+        else:
+            _shifted_column_dots(P, Q, shift, pq)
         alpha = _safe_div(rz, pq)
         rz_old = rz
         rz = np.empty(m)
@@ -107,17 +127,17 @@ def _pcg_numba(A, B, inv, target2, maxiter):
     return X, np.sqrt(rr), it
 
 
-def _pcg_numpy(A, B, inv, target2, maxiter):
+def _pcg_numpy(A, B, inv, target2, maxiter, shift):
     inv = inv[:, None]
     X = B * inv
-    R = B - A @ X
+    R = B - _apply(A, X, shift)
     Z = R * inv
     P = Z.copy()
     rz = np.einsum("ij,ij->j", R, Z)
     rr = np.einsum("ij,ij->j", R, R)
     it = 0
     while it < maxiter and not np.all(rr <= target2):
-        Q = A @ P
+        Q = _apply(A, P, shift)
         alpha = _safe_div(rz, np.einsum("ij,ij->j", P, Q))
         X += alpha * P
         R -= alpha * Q
@@ -141,15 +161,18 @@ def block_pcg(
     *,
     reorder: bool | None = None,
     compiled: bool | None = None,
+    off_diagonal: bool = False,
 ) -> tuple[np.ndarray, int]:
     """Jacobi-preconditioned conjugate gradients on all columns of ``B`` at once.
 
     Parameters
     ----------
-    A : sparse matrix of shape (n, n), symmetric positive definite
+    A : sparse matrix of shape (n, n)
+        The symmetric positive definite system matrix, or (``off_diagonal=True``) the
+        symmetric W, without diagonal, of the system ``diag(diag) - W``.
     B : ndarray of shape (n, m)
     diag : ndarray of shape (n,)
-        The diagonal of A (the preconditioner), > 0.
+        The diagonal of the system matrix (the preconditioner), > 0.
     rtol : float
         Stop when every column's residual norm is below ``rtol`` times its right-hand side's.
     maxiter : int
@@ -158,6 +181,10 @@ def block_pcg(
         5,000 unknowns on).  The solution is returned in the original order either way.
     compiled : bool or None, default=None
         Use the numba loops (``None``: when numba is installed).
+    off_diagonal : bool, default=False
+        ``A`` is W of the system ``diag(diag) - W`` (a graph Laplacian-like matrix): the
+        diagonal is applied in the compiled pass that follows each product, so the system
+        matrix is never assembled (its assembly cost 0.05-0.1 s at 10^5 unknowns).
 
     Returns
     -------
@@ -184,7 +211,8 @@ def block_pcg(
     bnorm = np.linalg.norm(B, axis=0)
     target2 = (rtol * bnorm) ** 2
     solve = _pcg_numba if compiled else _pcg_numpy
-    X, rnorm, it = solve(A, B, inv, target2, maxiter)
+    shift = 1.0 / inv if off_diagonal else None  # after the renumbering
+    X, rnorm, it = solve(A, B, inv, target2, maxiter, shift)
     if perm is not None:
         out = np.empty_like(X)
         out[perm] = X
