@@ -19,7 +19,8 @@ index the labelled and unlabelled points; Y_L holds one-hot labels.  Algorithm 2
 
 npml solves each closed form (``method="closed-form"``, default) as one symmetric positive
 definite system per graph component that holds several classes (see
-``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``), or
+``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``; for
+T = P one class column fewer, since the rows of the solution sum to one), or
 runs Algorithm 2 (``method="iterative"``); tests check that each iteration converges to the
 closed form stated above.  Points in a connected component without any
 labelled point are reported as unknown: -1 in ``transduction_`` and an all-zero row of
