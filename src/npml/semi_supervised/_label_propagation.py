@@ -174,7 +174,8 @@ def harmonic_solution(
             # the sparse-product work).
             G = np.empty((R.shape[0], cols.size))
             G[:, :-1], n_iter = cg(R[:, :-1])
-            G[:, -1] = 1.0 - G[:, :-1].sum(1)
+            # (clipped: where the last class is absent, CG's rounding must not go below 0)
+            G[:, -1] = np.maximum(1.0 - G[:, :-1].sum(1), 0.0)
         else:
             G, n_iter = cg(R)
     if variant == "zhu-ghahramani":
