@@ -19,7 +19,8 @@ index the labelled and unlabelled points; Y_L holds one-hot labels.  Algorithm 2
 
 npml solves each closed form (``method="closed-form"``, default) as one symmetric positive
 definite system per graph component that holds several classes (see
-``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``), or
+``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``; for
+T = P one class column fewer, since the rows of the solution sum to one), or
 runs Algorithm 2 (``method="iterative"``); tests check that each iteration converges to the
 closed form stated above.  Points in a connected component without any
 labelled point are reported as unknown: -1 in ``transduction_`` and an all-zero row of
@@ -34,8 +35,9 @@ from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
+from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neighbors import NearestNeighbors
@@ -44,7 +46,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from ..utils import effective_n_jobs
 from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from ._graphs import KNN_ALGORITHMS, affinity_matrix, callable_affinity, rbf_graph
-from ._solvers import block_pcg
+from ._solvers import _REORDER_MIN, block_pcg
 from ._validation import check_partial_labels
 
 __all__ = ["LabelPropagation", "harmonic_solution"]
@@ -120,6 +122,17 @@ def harmonic_solution(
     if not solve.any():
         return F, 0
     idx_U = np.flatnonzero(U)[solve]
+    direct = idx_U.size <= _DIRECT_MAX
+    if not direct and idx_U.size >= _REORDER_MIN:
+        # Renumber the unknowns once, by reverse Cuthill-McKee of the whole graph restricted
+        # to them, before slicing (memory locality of the CG products; one slicing instead
+        # of slicing, then permuting the slice).
+        member = np.zeros(W.shape[0], dtype=bool)
+        member[idx_U] = True
+        order = reverse_cuthill_mckee(W, symmetric_mode=True)
+        idx_U = order[member[order]]
+    row_in_F = np.empty(W.shape[0], dtype=np.intp)
+    row_in_F[np.flatnonzero(U)] = np.arange(F.shape[0])
     idx_L = np.flatnonzero(labelled)
     cols = np.flatnonzero(present[~single].any(0))
     d = np.asarray(W.sum(1)).ravel()
@@ -135,14 +148,14 @@ def harmonic_solution(
         # s_i = sum_j P_ji over all j: the row sums of P^T on the unlabelled rows
         s = np.asarray(W_U @ (1.0 / np.where(d > 0, d, 1.0))).ravel()
         a = s * a
-    A = (sp.diags(a) - W_UU).tocsr()
     n_iter = 0
-    if A.shape[0] <= _DIRECT_MAX:
-        # A is symmetric positive definite: no pivoting, and a minimum-degree ordering of
-        # A + A^T (measured 40% faster than the default COLAMD on the digits graph, with
-        # 40% less fill).
+    if direct:
+        # A = diag(a) - W_UU is symmetric positive definite: no pivoting, and a
+        # minimum-degree ordering of A + A^T (measured 40% faster than the default COLAMD
+        # on the digits graph, with 40% less fill).
+        A = (sp.diags(a) - W_UU).tocsc()
         lu = splu(
-            A.tocsc(),
+            A,
             permc_spec="MMD_AT_PLUS_A",
             diag_pivot_thresh=0.0,
             options={"SymmetricMode": True},
@@ -150,12 +163,38 @@ def harmonic_solution(
         G = lu.solve(R)
     else:
         # A direct factorisation of a large k-NN Laplacian fills in badly; CG on the SPD
-        # block with the Jacobi preconditioner needs only sparse products.
-        G, n_iter = block_pcg(A, R, a, _CG_RTOL, max_iter)
+        # block with the Jacobi preconditioner needs only sparse products of W_UU.
+        def cg(rhs):
+            return block_pcg(W_UU, rhs, a, _CG_RTOL, max_iter, reorder=False, off_diagonal=True)
+
+        if variant == "zhu" and cols.size > 1:
+            # For T = P the rows of G sum to one exactly (A 1 = W_UL 1 = R 1: a solved
+            # row's neighbours are labelled with a class of ``cols`` or solved themselves),
+            # so one column fewer is solved and the last is the complement (2 classes: half
+            # the sparse-product work).
+            G = np.empty((R.shape[0], cols.size))
+            G[:, :-1], n_iter = cg(R[:, :-1])
+            # (clipped: where the last class is absent, CG's rounding must not go below 0)
+            G[:, -1] = np.maximum(1.0 - G[:, :-1].sum(1), 0.0)
+        else:
+            G, n_iter = cg(R)
     if variant == "zhu-ghahramani":
         G *= d[idx_U, None]  # F_U = D_U G
-    F[np.ix_(solve, cols)] = G
+    F[np.ix_(row_in_F[idx_U], cols)] = G
     return F, n_iter
+
+
+def _predict_index(X, n_jobs: int):
+    """The neighbour index of the training points that ``predict`` queries.
+
+    A ``cKDTree`` (unbalanced, without compacted nodes: 0.02 s to build for 10^5 points in
+    10-D against 0.11 s for scikit-learn's KD-tree, a visible share of a 1.5 s fit) for
+    dense data of up to 16 features; scikit-learn's ``NearestNeighbors`` otherwise (brute
+    force for sparse rows).
+    """
+    if not sp.issparse(X) and X.shape[1] <= 16:
+        return cKDTree(X, balanced_tree=False, compact_nodes=False)
+    return NearestNeighbors(algorithm="brute" if sp.issparse(X) else "auto", n_jobs=n_jobs).fit(X)
 
 
 class LabelPropagation(ClassifierMixin, BaseEstimator):
@@ -209,9 +248,10 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         Iterations run: of Algorithm 2, or of conjugate gradients (1 for a direct solve).
     X_train_ : ndarray or sparse matrix of shape (n_samples, n_features)
         The training points.
-    nn_index_ : NearestNeighbors or None
+    nn_index_ : scipy.spatial.cKDTree, NearestNeighbors or None
         The neighbour index of the training points used by ``predict`` (``kernel="knn"``),
-        built once in ``fit``.
+        built once in ``fit``: a ``cKDTree`` for dense data of up to 16 features, else a
+        ``NearestNeighbors``.
     n_features_in_ : int
 
     Examples
@@ -337,11 +377,7 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         transduction[labelled] = y[labelled]
         nn_index = None
         if self.kernel == "knn":
-            # built once here, not on every predict call
-            k = min(self.n_neighbors, X.shape[0])
-            nn_index = NearestNeighbors(
-                n_neighbors=k, algorithm="brute" if sp.issparse(X) else "auto", n_jobs=n_jobs
-            ).fit(X)
+            nn_index = _predict_index(X, n_jobs)  # built once here, not on every predict
         # every fitted attribute at once: a failed fit leaves the model as it was
         self.classes_ = classes
         self.label_distributions_ = dist
@@ -404,7 +440,12 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, accept_sparse="csr", dtype=np.float64)
         if self.kernel == "knn":
-            ind = self.nn_index_.kneighbors(X, return_distance=False)
+            k = min(self.n_neighbors, self.X_train_.shape[0])
+            if hasattr(self.nn_index_, "kneighbors"):  # NearestNeighbors
+                ind = self.nn_index_.kneighbors(X, k, return_distance=False)
+            else:  # cKDTree
+                _, ind = self.nn_index_.query(X, k=k, workers=effective_n_jobs(self.n_jobs))
+                ind = ind.reshape(X.shape[0], k)
             P = self.label_distributions_[ind].sum(1)
         elif self.kernel == "rbf":
             P = rbf_graph(X, self.gamma, self.X_train_) @ self.label_distributions_
