@@ -11,9 +11,9 @@ from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process import kernels as K
 
-import npml.gaussian_process._sparse_online as sogp_module
 from npml.gaussian_process import SparseOnlineGPRegressor
 from npml.gaussian_process._fast_stream import HAVE_NUMBA
+from npml.gaussian_process._numpy_loop import NumpyLoop
 
 
 @pytest.fixture(params=["compiled", "numpy"])
@@ -124,8 +124,13 @@ def test_any_batch_split_gives_the_same_model(loop, deletion, cuts):
     for a, b in itertools.pairwise(bounds):
         many.partial_fit(X[a:b], y[a:b])
     Xt = np.linspace(-6, 6, 17)[:, None]
-    np.testing.assert_array_equal(one.predict(Xt), many.predict(Xt))
     np.testing.assert_array_equal(one.basis_vectors_, many.basis_vectors_)
+    if loop == "compiled":
+        np.testing.assert_array_equal(one.predict(Xt), many.predict(Xt))
+    else:
+        # The numpy loop re-triangularises the covariance factor at the end of each batch
+        # (an LQ factorisation): the same posterior, rounded differently.
+        np.testing.assert_allclose(one.predict(Xt), many.predict(Xt), rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba is not installed")
@@ -294,15 +299,15 @@ def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch,
 
     if path == "numpy":
         calls = []
-        real_observe = sogp_module.observe
+        real_step = NumpyLoop.step
 
-        def failing_observe(*args, **kwargs):
+        def failing_step(self, *args, **kwargs):
             calls.append(1)
             if len(calls) == 5:
                 raise FloatingPointError("injected")
-            return real_observe(*args, **kwargs)
+            return real_step(self, *args, **kwargs)
 
-        monkeypatch.setattr(sogp_module, "observe", failing_observe)
+        monkeypatch.setattr(NumpyLoop, "step", failing_step)
     else:
         real_run = fast.run_stream
 
@@ -334,10 +339,10 @@ def test_predict_before_fit_and_bad_prediction_input(rng):
 
 
 def test_failed_first_partial_fit_leaves_the_model_unfitted(rng, monkeypatch):
-    def failing_observe(*args, **kwargs):
+    def failing_step(*args, **kwargs):
         raise FloatingPointError("injected")
 
-    monkeypatch.setattr(sogp_module, "observe", failing_observe)
+    monkeypatch.setattr(NumpyLoop, "step", failing_step)
     gp = SparseOnlineGPRegressor(loop="numpy")
     with pytest.raises(ValueError, match="unchanged"):
         gp.partial_fit(*_sinc(rng, 5))

@@ -24,13 +24,13 @@ from ..kernels import (
 )
 from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from . import _fast_stream
+from ._numpy_loop import NumpyLoop
 from ._updates import (
     NOVELTY_FLOOR,
     REDUNDANCY_FLOOR,
     SOGPState,
     grow,
     new_state,
-    observe,
     refresh_diagonals,
 )
 
@@ -457,26 +457,35 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
                 rule == "oldest",
                 float(np.log(forgetting)),
             )
+        else:
+            stepper = NumpyLoop(
+                st, noise, max(tol, NOVELTY_FLOOR), REDUNDANCY_FLOOR, capacity, rule, forgetting
+            )
         kx = np.zeros(st.size)
         for i in range(X.shape[0]):
             x = X[i]
             if st.n == st.size and st.size < max_size:
-                st = grow(st, min(max_size, 2 * st.size))
+                if compiled:
+                    st = grow(st, min(max_size, 2 * st.size))
+                else:
+                    st = grow(stepper.finish(), min(max_size, 2 * st.size))
+                    stepper.replace_state(st)
             if kx.shape[0] != st.size:
                 kx = np.zeros(st.size)
             n = st.n
             kx[:n] = kvec(x, st.B[:n])
             kx[n:] = 0.0  # after a deletion the tail holds stale values
             before = st.n_changes
-            if stepper is None:
-                observe(
-                    st, x, Y[i], kx, kdiag(x), noise, tol, stamp + i, capacity, rule, forgetting
-                )
+            if not compiled:
+                stepper.step(x, Y[i], kx, kdiag(x), stamp + i)
             elif not stepper.step(st, x, Y[i], kx, kdiag(x), stamp + i):
                 raise FloatingPointError(f"non-finite quantities at row {i} of the batch")
             if st.n_changes // refresh_every != before // refresh_every:
-                refresh_diagonals(st)
-        return st
+                if compiled:
+                    refresh_diagonals(st)
+                else:
+                    stepper.refresh_diagonals()
+        return st if compiled else stepper.finish()
 
     # ------------------------------------------------------------------ prediction
     def kernel_expansion(self) -> KernelExpansion:
