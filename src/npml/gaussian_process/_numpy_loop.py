@@ -42,7 +42,7 @@ import math
 import numpy as np
 from scipy.linalg import blas
 
-from ._updates import SOGPState, _kl_log_scores, deletion_scores, redundant_basis_vector
+from ._updates import SOGPState, deletion_scores, redundant_basis_vector
 
 __all__ = ["EXTRA_COLUMNS", "NumpyLoop"]
 
@@ -81,6 +81,7 @@ class NumpyLoop:
     ) -> None:
         self.noise, self.thr, self.redundancy = float(noise), float(thr), float(redundancy)
         self.capacity, self.rule, self.forgetting = capacity, rule, float(forgetting)
+        self.log_forgetting = math.log(self.forgetting)
         self._load(st)
 
     # ------------------------------------------------------------------------- buffers
@@ -93,6 +94,7 @@ class NumpyLoop:
         self.Rflat = self.R.reshape(-1, order="F")  # a view: strided rows for drot
         self.mflat = st.m.reshape(-1, order="F")
         self.rhs = np.zeros((size, 2 + st.m.shape[1]), order="F")
+        self.phi = np.zeros(self.R.shape[1])
 
     def finish(self) -> SOGPState:
         """Write the triangular square root back into the state and return it."""
@@ -142,25 +144,37 @@ class NumpyLoop:
                 "kernel hyperparameters are probably extreme"
             )
         near = int(kx[:n].argmax()) if n else -1
-        phi = _dgemv(1.0, R, a, trans=1)  # R^T a (zero beyond c)
-        g = _dgemv(1.0, R, phi)  # S a (zero beyond n)
-        p2 = float(phi @ phi)
+        # Only the c used columns (a leading column block is contiguous: no copy); phi gets
+        # one spare entry for the column a full update adds.
+        c = self.c
+        phi = self.phi
+        phi[c] = 0.0
+        if c:
+            _dgemv(1.0, R[:, :c], a, y=phi[:c], overwrite_y=1, trans=1)  # R^T a
+            g = _dgemv(1.0, R[:, :c], phi[:c])  # S a (zero beyond n)
+        else:
+            g = np.zeros(st.size)
+        p2 = float(phi[:c] @ phi[:c])  # entries beyond c are stale
         beta_s = noise + p2
         resid = (y - mu) / beta_s
         if not _isfinite(float(resid.sum()) + p2):
             raise FloatingPointError("non-finite innovation: the target is out of range")
         capacity = self.capacity
+        s = None
         if gamma > self.thr * kxx:
             full = capacity is not None and n + 1 > capacity
             if self._full_update(x, y, a, g, phi, gamma, mu, beta_s, kxx, stamp, near, full):
                 return
+            s = self._s
         # Sparse update: the projection of (x, y) onto the basis.
         if near >= 0:
             st.seen[near] = stamp
-        s = _dtrsv(L, g, lower=1, trans=1)  # L^{-T} S a
+        if s is None:
+            s = _dtrsv(L, g, lower=1, trans=1)  # L^{-T} S a
         if not _isfinite(float(s @ s)):
             raise FloatingPointError("the update wrote non-finite values")
-        _dger(-1.0 / (beta_s + _sqrt(noise * beta_s)), g, phi, a=R, overwrite_a=1)
+        if c:
+            _dger(-1.0 / (beta_s + _sqrt(noise * beta_s)), g, phi[:c], a=R[:, :c], overwrite_a=1)
         m += g[:, None] * resid
         st.pdiag -= s * s / beta_s
 
@@ -191,20 +205,32 @@ class NumpyLoop:
             if rule == "oldest":
                 victim = int(st.birth[:n].argmin()) if n else 0
             else:
-                alpha = np.empty((n + 1, m.shape[1]))
-                alpha[:n] = W[:n, 2:]
-                alpha[:n] += sf[:, None] * f
-                alpha[n] = f
+                # The KL scores after the full update (see _updates._kl_log_scores).
+                ft = f[0] if m.shape[1] == 1 else f
+                num = np.empty(n + 1)
+                if m.shape[1] == 1:
+                    al = W[:n, 2] + sf * ft
+                    np.multiply(al, al, out=num[:n])
+                    num[n] = ft * ft
+                else:
+                    al = W[:n, 2:] + sf[:, None] * f
+                    np.einsum("ij,ij->i", al, al, out=num[:n])
+                    num[n] = float(f @ f)
                 pd = np.empty(n + 1)
-                pd[:n] = st.pdiag[:n] + inc - sf * sf / beta
+                np.subtract(st.pdiag[:n] + inc, sf * sf / beta, out=pd[:n])
                 pd[n] = 1 / gamma - 1 / beta
-                age = np.empty(n + 1, dtype=np.int64)
-                age[:n] = stamp - st.seen[:n]
-                age[n] = 0
-                if near >= 0:
-                    age[near] = 0
-                victim = int(np.argmin(_kl_log_scores(alpha, pd, age, self.forgetting)))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ls = np.log(num / pd)
+                if not pd.min() > 0.0:
+                    ls[~(pd > 0.0)] = np.inf  # P_ii > 0 exactly: a round-off value loses
+                if self.log_forgetting < 0.0:
+                    age = stamp - st.seen[:n]
+                    if near >= 0:
+                        age[near] = 0
+                    ls[:n] += age * self.log_forgetting
+                victim = int(ls.argmin())
             if victim == n:
+                self._s = W[:, 0]  # L^{-T} S a, for the sparse update
                 return False  # the full update then removing x is the sparse update
         if not _isfinite(float(sf @ sf) + float(s_sp @ s_sp)):
             raise FloatingPointError("the update wrote non-finite values")
@@ -225,7 +251,13 @@ class NumpyLoop:
         R[n, c] = 1.0
         phi[c] = delta
         g[n] = delta
-        _dger(-1.0 / (beta + _sqrt(self.noise * beta)), g, phi, a=R, overwrite_a=1)
+        _dger(
+            -1.0 / (beta + _sqrt(self.noise * beta)),
+            g,
+            phi[: c + 1],
+            a=R[:, : c + 1],
+            overwrite_a=1,
+        )
         m += g[:, None] * resid
         st.n = n + 1
         st.n_changes += 1
