@@ -22,7 +22,8 @@ capacity, then a fresh slice is streamed and timed; medians of 5 repeats.
 
 Run:  python bench/bench_sogp_streams.py [--n 1000000] [--capacities 20 200] [--quick]
       python bench/bench_sogp_streams.py --speed        (the speed table only)
-Writes bench/results/sogp_streams.json.
+      options: --no-speed, --streams random_walk circle ... (stream kinds), --out FILE
+Writes bench/results/sogp_streams.json (or --out).
 """
 
 from __future__ import annotations
@@ -155,10 +156,15 @@ def main():
     parser.add_argument("--capacities", type=int, nargs="+", default=[20, 200])
     parser.add_argument("--quick", action="store_true", help="50,000 updates, capacity 30")
     parser.add_argument("--speed", action="store_true", help="only the speed table")
+    parser.add_argument("--no-speed", action="store_true", help="skip the speed table")
+    parser.add_argument(
+        "--streams", nargs="+", default=None, help="stream kinds to run (default: all)"
+    )
+    parser.add_argument("--out", default="sogp_streams.json", help="file in bench/results/")
     args = parser.parse_args()
     n, caps = (50_000, [30]) if args.quick else (args.n, args.capacities)
-    speed_rows = speed()
-    rows = [] if args.speed else [run(*stream, k, n) for stream in STREAMS for k in caps]
+    streams = [s for s in STREAMS if args.streams is None or s[1] in args.streams]
+    speed_rows = [] if args.no_speed else speed()
     OUT.mkdir(exist_ok=True)
     meta = {
         "machine": platform.machine(),
@@ -167,12 +173,20 @@ def main():
         "cpu_count": os.cpu_count(),
         "note": "development run on a shared 2-core machine; re-measure on a quiet one",
     }
-    path = OUT / "sogp_streams.json"
+    path = OUT / args.out
+    rows: list[dict] = []
     if args.speed and path.exists():  # keep the stream rows of the last full run
         old = json.loads(path.read_text())
         rows, meta = old.get("rows", []), {**old.get("meta", {}), "speed_rerun": True}
-    out = {"meta": meta, "speed": speed_rows, "rows": rows}
-    path.write_text(json.dumps(out, indent=1))
+    path.write_text(json.dumps({"meta": meta, "speed": speed_rows, "rows": rows}, indent=1))
+    if args.speed:
+        return
+    for stream in streams:
+        for k in caps:
+            rows.append(run(*stream, k, n))
+            # Written after every row: a long run that is stopped keeps what it measured.
+            out = {"meta": meta, "speed": speed_rows, "rows": rows}
+            path.write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
