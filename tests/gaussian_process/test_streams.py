@@ -116,6 +116,20 @@ def test_recent_accuracy_is_at_least_that_of_a_sliding_window(kind, d, capacity)
 
 
 @needs_numba
+def test_no_churn_on_a_periodic_trajectory_at_a_tight_capacity():
+    # 20 basis vectors for a lap of 13 length scales and little noise: before the swap rule
+    # (_updates: a novel point replaces the KL victim only if it is more novel than the
+    # victim's discounted leave-one-out novelty) the basis bunched behind the current point
+    # and the error was 3-5x the window's (measured 0.21x with the rule at this length).
+    s = make_stream("circle", 50_000, n_features=3, noise=0.01, random_state=0)
+    kernel = K.RBF(s.length_scale)
+    recent, truth = s.data[-2000:], s.truth[-2000:]
+    window = _rmse(_window_gp(s.data, s.target, kernel, 1e-4, 20).predict(recent), truth)
+    gp = SparseOnlineGPRegressor(kernel, alpha=1e-4, capacity=20).fit(s.data, s.target)
+    assert _rmse(gp.predict(recent), truth) <= 1.25 * window
+
+
+@needs_numba
 def test_without_forgetting_the_kl_rule_freezes_under_drift():
     # The finding behind the default: the KL score of a fresh basis vector carries one
     # observation and loses against vectors backed by thousands, so the basis stays behind
@@ -125,10 +139,12 @@ def test_without_forgetting_the_kl_rule_freezes_under_drift():
     recent, truth = s.data[-2000:], s.truth[-2000:]
     window = _rmse(_window_gp(s.data, s.target, kernel, 0.0025, 30).predict(recent), truth)
     frozen = SparseOnlineGPRegressor(kernel, alpha=0.0025, capacity=30, forgetting=1.0)
-    # (1.8x the window's error when measured; the bar is 1.25x.)
-    assert _rmse(frozen.fit(s.data, s.target).predict(recent), truth) > 1.5 * window
+    lagging = _rmse(frozen.fit(s.data, s.target).predict(recent), truth)
     default = SparseOnlineGPRegressor(kernel, alpha=0.0025, capacity=30).fit(s.data, s.target)
-    assert _rmse(default.predict(recent), truth) < 0.25 * window
+    ours = _rmse(default.predict(recent), truth)
+    # Measured: 1.23x the window's error without forgetting, 0.050x with the default.
+    assert lagging > window and lagging > 10 * ours
+    assert ours < 0.25 * window
 
 
 # ----------------------------------------------------------------------------- exact mode

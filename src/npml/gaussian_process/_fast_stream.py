@@ -453,6 +453,15 @@ if HAVE_NUMBA:
                         if sc < best_score:
                             best_score = sc
                             victim = i
+                if not oldest and victim < n:
+                    # A swap must not make the basis more redundant (_updates.observe): x
+                    # stays out unless it is more novel than the victim's discounted
+                    # leave-one-out novelty.
+                    e = Wout[1, victim]
+                    q = qd[victim] + e * e * inv_g
+                    age = 0 if victim == near else now - seen[victim]
+                    if gamma * q * kd[victim] < kxx * math.exp(age * log_forgetting):
+                        victim = n
                 if victim == n:
                     add = False  # full update then removing x is the sparse update
         if near >= 0:

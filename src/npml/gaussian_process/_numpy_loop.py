@@ -42,7 +42,7 @@ import math
 import numpy as np
 from scipy.linalg import blas
 
-from ._updates import SOGPState, deletion_scores, redundant_basis_vector
+from ._updates import SOGPState, _keeps_out, deletion_scores, redundant_basis_vector
 
 __all__ = ["EXTRA_COLUMNS", "NumpyLoop"]
 
@@ -229,6 +229,15 @@ class NumpyLoop:
                         age[near] = 0
                     ls[:n] += age * self.log_forgetting
                 victim = int(ls.argmin())
+                if victim < n and _keeps_out(
+                    gamma,
+                    kxx,
+                    qd[victim],
+                    st.kdiag[victim],
+                    0 if victim == near else stamp - st.seen[victim],
+                    self.log_forgetting,
+                ):
+                    victim = n
             if victim == n:
                 self._s = W[:, 0]  # L^{-T} S a, for the sparse update
                 return False  # the full update then removing x is the sparse update

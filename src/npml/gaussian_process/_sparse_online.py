@@ -98,21 +98,25 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         other vector with the moment-matching one, which keeps the exact marginal posterior
         of the remaining basis values (Csató–Opper's correction distorts the posterior when
         the removed vector is informative, as a sliding window's oldest vector is).
-    forgetting : float in (0, 1], default=0.998
+    forgetting : float in (0, 1], default=0.9985
         Discount of a basis vector's KL score per observation since it was last the nearest
         basis vector to an input (``deletion="kl"`` only).  Without it (1.0) the KL rule
-        freezes under drift: a fresh vector's score holds one observation and loses against
-        vectors backed by thousands, so no basis vector survives in a new region.  The
+        lags under drift: a fresh vector's score holds one observation and loses against
+        vectors backed by thousands, so few basis vectors survive in a new region.  The
         discount is the KL score after back-to-prior forgetting of the information the
-        vector has not refreshed; it leaves the posterior itself untouched.  0.998 (a
-        half-life of about 350 observations) was chosen from measurements on drifting,
-        periodic and robot-arm streams (recent RMSE against a same-budget sliding-window
-        exact GP on a dense time series, capacity 30: 1.8x without forgetting, 0.11x, 0.05x,
-        0.05x for 0.9995, 0.999, 0.998); for trajectories that revisit a region only after
-        many more observations than that, use a value closer to 1.  At a capacity that
-        barely covers a periodic trajectory (20 basis vectors for a lap of 13 length scales)
-        the default ``tol`` makes the basis churn near the current point; ``tol=1e-2`` then
-        gives 0.19x the window's error where the default gives 3.1x.
+        vector has not refreshed; it leaves the posterior itself untouched.  At capacity a
+        novel point replaces the KL rule's victim only if it is more novel (relative to
+        ``k(x, x)``) than the victim is given the other basis vectors, that leave-one-out
+        novelty discounted the same way: a swap must not leave the basis more redundant
+        (without this rule, on a periodic trajectory at a capacity that barely covers it,
+        the basis bunched behind the current point: 3.1x the error of a same-budget
+        sliding-window exact GP).  0.9985
+        (a half-life of about 460 observations) was chosen from measurements on drifting,
+        periodic and robot-arm streams (``bench/bench_sogp_streams.py``; recent RMSE against
+        the sliding window, the worst of 8 to 12 checkpoints over 2e5 to 3e5 updates at
+        capacity 20: circle 1.51x, 0.81x, 0.56x for 0.998, 0.9985, 0.999; robot arm 0.21x,
+        0.17x, 1.76x); for trajectories that revisit a region only after many more
+        observations than that, use a value closer to 1.
     optimizer : {"fmin_l_bfgs_b"} or None, default=None
         ``None`` keeps the kernel hyperparameters and ``alpha`` fixed.  Otherwise, before
         streaming, they are learned by maximising the exact marginal likelihood of a
@@ -214,7 +218,7 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         n_optimizer_samples=500,
         n_restarts_optimizer=0,
         random_state=None,
-        forgetting=0.998,
+        forgetting=0.9985,
         loop="auto",
     ):
         self.kernel = kernel

@@ -89,6 +89,19 @@ to the posterior itself was measured to cost accuracy on every stream (it discar
 information that is still true), while discounting the score lets the basis follow the
 trajectory and keeps periodic streams' far side.
 
+**Swaps at capacity.**  When the basis is full, admitting a novel point means deleting
+another vector.  The KL score is myopic about that trade: with little noise, a point's
+single observation pins its coefficient down, so a fresh point often outscores vectors
+elsewhere, and at a capacity that barely covers a periodic trajectory the basis bunched
+behind the current point, leaving the rest of the lap uncovered (3.1x the error of a
+same-budget sliding window).  So a novel point replaces the KL rule's
+victim ``b_v`` only if its relative novelty ``gamma / k(x, x)`` exceeds the victim's
+relative leave-one-out novelty ``1 / ((K_B^{-1})_vv k(b_v, b_v))`` (with the point added)
+times the victim's forgetting discount ``forgetting ** tau_v``; otherwise the step is the
+sparse update.  A swap then never leaves the basis more redundant than it was, while a
+drifting input, whose points are novel and whose old vectors are discounted, still moves
+the basis along.
+
 **Which points become basis vectors.**  A point is added only if its novelty is above
 ``max(tol, NOVELTY_FLOOR) * k(x, x)``; otherwise it is projected (sparse update).  Adding a
 point lowers the leave-one-out novelty ``1 / (K_B^{-1})_ii`` of its neighbours; a basis
@@ -398,6 +411,10 @@ def observe(
                 if near >= 0:
                     age[near] = 0
                 victim = int(np.argmin(_kl_log_scores(alpha, pd, age, forgetting)))
+                if victim < n and _keeps_out(
+                    gamma, kxx, qd[victim], state.kdiag[victim], age[victim], math.log(forgetting)
+                ):
+                    victim = n
             if victim == n:
                 add = False  # full update then removing x is the sparse update
         if near >= 0:
@@ -464,6 +481,19 @@ def check_committed(state: SOGPState) -> None:
     )
     if not ok:
         raise FloatingPointError("the update wrote non-finite values")
+
+
+def _keeps_out(
+    gamma: float, kxx: float, q: float, kdiag: float, age: int, log_forgetting: float
+) -> bool:
+    """Whether a novel point stays out instead of replacing the KL rule's victim.
+
+    The swap goes ahead only if the point's relative novelty ``gamma / k(x, x)`` exceeds
+    the victim's relative leave-one-out novelty ``1 / (q k(b, b))`` (``q`` its entry of
+    ``K_B^{-1}`` with the point added) discounted by ``forgetting ** age`` like its score:
+    a swap must not leave the basis more redundant than it was (see the module docstring).
+    """
+    return gamma * q * kdiag < kxx * math.exp(age * log_forgetting)
 
 
 def _kl_log_scores(alpha, pdiag, age, forgetting):
