@@ -11,6 +11,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process import kernels as K
 
+import npml.gaussian_process._sparse_online as sogp_module
 from npml.gaussian_process import SparseOnlineGPRegressor
 from npml.gaussian_process._fast_stream import HAVE_NUMBA
 from npml.gaussian_process._numpy_loop import NumpyLoop
@@ -298,16 +299,27 @@ def test_failed_partial_fit_leaves_the_model_exactly_as_it_was(rng, monkeypatch,
     import npml.gaussian_process._fast_stream as fast
 
     if path == "numpy":
+        # Short batches run _updates.observe, long ones NumpyLoop.step: both fail.
         calls = []
-        real_step = NumpyLoop.step
+        real_step, real_observe = NumpyLoop.step, sogp_module.observe
 
         def failing_step(self, *args, **kwargs):
             calls.append(1)
-            if len(calls) == 5:
+            if len(calls) % 5 == 0:
                 raise FloatingPointError("injected")
             return real_step(self, *args, **kwargs)
 
+        def failing_observe(*args, **kwargs):
+            calls.append(1)
+            if len(calls) % 5 == 0:
+                raise FloatingPointError("injected")
+            return real_observe(*args, **kwargs)
+
         monkeypatch.setattr(NumpyLoop, "step", failing_step)
+        monkeypatch.setattr(sogp_module, "observe", failing_observe)
+        with pytest.raises(ValueError, match="unchanged"):
+            gp.partial_fit(np.tile(X, (2, 1)), np.tile(y, 2))  # 120 rows: NumpyLoop
+        calls.clear()
     else:
         real_run = fast.run_stream
 
@@ -342,7 +354,7 @@ def test_failed_first_partial_fit_leaves_the_model_unfitted(rng, monkeypatch):
     def failing_step(*args, **kwargs):
         raise FloatingPointError("injected")
 
-    monkeypatch.setattr(NumpyLoop, "step", failing_step)
+    monkeypatch.setattr(sogp_module, "observe", failing_step)  # batches < 16 rows
     gp = SparseOnlineGPRegressor(loop="numpy")
     with pytest.raises(ValueError, match="unchanged"):
         gp.partial_fit(*_sinc(rng, 5))

@@ -31,12 +31,18 @@ from ._updates import (
     SOGPState,
     grow,
     new_state,
+    observe,
     refresh_diagonals,
 )
 
 __all__ = ["MIN_NOISE_RATIO", "SparseOnlineGPRegressor"]
 
 _MIN_BUFFER = 16
+#: Batches of at least this many rows run the numpy loop with a general covariance square
+#: root (``_numpy_loop``: cheaper steps, one O(k^3) re-triangularisation per batch); shorter
+#: ones, a one-row ``partial_fit`` in a control loop included, the triangular steps of
+#: ``_updates.observe``.  The two agree to round-off.
+_GENERAL_MIN_ROWS = 16
 
 #: Lower bound of the learned noise variance relative to the variance of the targets
 #: (``optimizer`` set): a signal-to-noise ratio of at most 1e6, where projecting a point
@@ -461,35 +467,40 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
                 rule == "oldest",
                 float(np.log(forgetting)),
             )
-        else:
+        elif X.shape[0] >= _GENERAL_MIN_ROWS:
             stepper = NumpyLoop(
                 st, noise, max(tol, NOVELTY_FLOOR), REDUNDANCY_FLOOR, capacity, rule, forgetting
             )
+        general = isinstance(stepper, NumpyLoop)
         kx = np.zeros(st.size)
         for i in range(X.shape[0]):
             x = X[i]
             if st.n == st.size and st.size < max_size:
-                if compiled:
-                    st = grow(st, min(max_size, 2 * st.size))
-                else:
+                if general:
                     st = grow(stepper.finish(), min(max_size, 2 * st.size))
                     stepper.replace_state(st)
+                else:
+                    st = grow(st, min(max_size, 2 * st.size))
             if kx.shape[0] != st.size:
                 kx = np.zeros(st.size)
             n = st.n
             kx[:n] = kvec(x, st.B[:n])
             kx[n:] = 0.0  # after a deletion the tail holds stale values
             before = st.n_changes
-            if not compiled:
+            if general:
                 stepper.step(x, Y[i], kx, kdiag(x), stamp + i)
+            elif not compiled:
+                observe(
+                    st, x, Y[i], kx, kdiag(x), noise, tol, stamp + i, capacity, rule, forgetting
+                )
             elif not stepper.step(st, x, Y[i], kx, kdiag(x), stamp + i):
                 raise FloatingPointError(f"non-finite quantities at row {i} of the batch")
             if st.n_changes // refresh_every != before // refresh_every:
-                if compiled:
-                    refresh_diagonals(st)
-                else:
+                if general:
                     stepper.refresh_diagonals()
-        return st if compiled else stepper.finish()
+                else:
+                    refresh_diagonals(st)
+        return stepper.finish() if general else st
 
     # ------------------------------------------------------------------ prediction
     def kernel_expansion(self) -> KernelExpansion:
