@@ -181,8 +181,8 @@ def main():
     path.write_text(json.dumps({"meta": meta, "speed": speed_rows, "rows": rows}, indent=1))
     if args.speed:
         return
-    for stream in streams:
-        for k in caps:
+    for k in caps:  # the small capacities first: a long run that is stopped has them all
+        for stream in streams:
             rows.append(run(*stream, k, n))
             # Written after every row: a long run that is stopped keeps what it measured.
             out = {"meta": meta, "speed": speed_rows, "rows": rows}

@@ -386,6 +386,16 @@ def _(m: dict, ctx: Context) -> Result:
     "exact GP and a subset-of-data GP with the same hyperparameters.",
 )
 def sogp_concrete(ctx: Context) -> dict:
+    from threadpoolctl import threadpool_limits
+
+    # Dense problems of at most 824 rows: a second BLAS thread saves little wall time, and
+    # on a busy machine its spinning costs CPU time (measured: 59 CPU-s with the BLAS
+    # threads of a whole 2-core machine, 13 CPU-s with one).
+    with threadpool_limits(1, user_api="blas"):
+        return _sogp_concrete(ctx)
+
+
+def _sogp_concrete(ctx: Context) -> dict:
     from sklearn.gaussian_process.kernels import WhiteKernel
     from sklearn.model_selection import train_test_split
 
