@@ -95,6 +95,7 @@ class NumpyLoop:
         self.mflat = st.m.reshape(-1, order="F")
         self.rhs = np.zeros((size, 2 + st.m.shape[1]), order="F")
         self.phi = np.zeros(self.R.shape[1])
+        self.ones = np.ones(st.m.shape[1])
 
     def finish(self) -> SOGPState:
         """Write the triangular square root back into the state and return it."""
@@ -138,7 +139,8 @@ class NumpyLoop:
         a = _dtrsv(L, kx, lower=1)
         gamma = kxx - float(a @ a)
         mu = a @ m
-        if not _isfinite(gamma + float(mu.sum()) + float(y.sum())):
+        # Sums of a few entries (one per target): a dot product is the cheapest reduction.
+        if not _isfinite(gamma + float(mu @ self.ones) + float(y @ self.ones)):
             raise FloatingPointError(
                 "non-finite kernel values, mean or target in the sparse on-line GP update; the "
                 "kernel hyperparameters are probably extreme"
@@ -157,7 +159,7 @@ class NumpyLoop:
         p2 = float(phi[:c] @ phi[:c])  # entries beyond c are stale
         beta_s = noise + p2
         resid = (y - mu) / beta_s
-        if not _isfinite(float(resid.sum()) + p2):
+        if not _isfinite(float(resid @ self.ones) + p2):
             raise FloatingPointError("non-finite innovation: the target is out of range")
         capacity = self.capacity
         s = None
@@ -219,8 +221,7 @@ class NumpyLoop:
                 pd = np.empty(n + 1)
                 np.subtract(st.pdiag[:n] + inc, sf * sf / beta, out=pd[:n])
                 pd[n] = 1 / gamma - 1 / beta
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ls = np.log(num / pd)
+                ls = np.log(num / pd)  # (the estimator silences divide and invalid)
                 if not pd.min() > 0.0:
                     ls[~(pd > 0.0)] = np.inf  # P_ii > 0 exactly: a round-off value loses
                 if self.log_forgetting < 0.0:
