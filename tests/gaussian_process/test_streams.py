@@ -302,3 +302,33 @@ def test_kernels_outside_the_compiled_loop_get_compiled_steps(rng):
     b = SparseOnlineGPRegressor(kernel, capacity=20, loop="numpy").fit(X, y)
     np.testing.assert_array_equal(a.basis_vectors_, b.basis_vectors_)
     np.testing.assert_allclose(a.predict(X[:20]), b.predict(X[:20]), rtol=1e-10, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- the two loops
+@needs_numba
+@pytest.mark.parametrize("deletion", ["kl", "oldest"])
+@pytest.mark.parametrize("kind", ["random_walk", "circle"])
+def test_numpy_loop_matches_the_compiled_loop_on_a_long_correlated_stream(
+    kind, deletion, monkeypatch
+):
+    # Long enough for ~100 deletions; with 4 spare columns the numpy loop's general square
+    # root is compacted by an LQ factorisation every 4 deletions, and batches of 1,500 rows
+    # end with its re-triangularisation.
+    import npml.gaussian_process._numpy_loop as numpy_loop
+
+    monkeypatch.setattr(numpy_loop, "EXTRA_COLUMNS", 4)
+    s = make_stream(kind, 6_000, n_features=3, noise=0.02, random_state=1)
+    kernel = K.RBF(s.length_scale)
+    out = []
+    for loop in ("compiled", "numpy"):
+        gp = SparseOnlineGPRegressor(kernel, alpha=4e-4, capacity=15, deletion=deletion, loop=loop)
+        for start in range(0, 6_000, 1_500):
+            gp.partial_fit(s.data[start : start + 1_500], s.target[start : start + 1_500])
+        out.append((gp.predict(s.data[-500:], return_std=True), gp))
+    (m0, s0), g0 = out[0]
+    (m1, s1), g1 = out[1]
+    assert g1._state.n_changes > 60
+    np.testing.assert_array_equal(np.sort(g0.basis_vectors_, 0), np.sort(g1.basis_vectors_, 0))
+    np.testing.assert_allclose(m1, m0, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(s1, s0, rtol=1e-7, atol=1e-8)
+    _assert_healthy(g1, kernel, s.data[-500:])

@@ -143,8 +143,10 @@ elsewhere), so BLAS triangular routines may run on the whole buffer: a zero-padd
 row then gives zero-padded results.
 
 Everything here is a plain function of an explicit :class:`SOGPState`; the estimator in
-``_sparse_online.py`` validates, streams and exposes it, and :mod:`._fast_stream` runs the
-same steps compiled.
+``_sparse_online.py`` validates, streams and exposes it, :mod:`._fast_stream` runs the
+same steps compiled, and :mod:`._numpy_loop` runs them for long numpy batches with ``R``
+kept general (not triangular) within the batch, which turns each step into a few BLAS-2
+calls (short batches use :func:`observe` itself).
 """
 
 from __future__ import annotations
