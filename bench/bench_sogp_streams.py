@@ -57,7 +57,7 @@ STREAMS = [
 ]
 
 
-def _window_rmse(X, y, recent, truth, kernel, noise, k, span=10_000):
+def window_rmse(X, y, recent, truth, kernel, noise, k, span=10_000):
     idx = np.linspace(max(0, len(X) - span), len(X) - 1, k).astype(int)
     gp = GaussianProcessRegressor(kernel, alpha=noise, optimizer=None).fit(X[idx], y[idx])
     return float(np.sqrt(np.mean((gp.predict(recent) - truth) ** 2)))
@@ -100,7 +100,7 @@ def run(label, kind, d, noise_std, capacity, n, batch=10_000, seed=0) -> dict:
             n_basis=gp.n_basis_,
             rmse=rmse,
         )
-    out["rmse_window"] = _window_rmse(X, y, recent, truth, kernel, noise, capacity)
+    out["rmse_window"] = window_rmse(X, y, recent, truth, kernel, noise, capacity)
     out["ratio_to_window"] = out["rmse"] / out["rmse_window"]
     print(
         f"{label:24s} k={capacity:4d}: {out['updates_per_s']:9,.0f} upd/s  refused "

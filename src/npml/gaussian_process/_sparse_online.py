@@ -118,11 +118,11 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         the basis bunched behind the current point: 3.1x the error of a same-budget
         sliding-window exact GP).  0.9985
         (a half-life of about 460 observations) was chosen from measurements on drifting,
-        periodic and robot-arm streams (``bench/bench_sogp_streams.py``; recent RMSE against
-        the sliding window, the worst of 8 to 12 checkpoints over 2e5 to 3e5 updates at
-        capacity 20: circle 1.51x, 0.81x, 0.56x for 0.998, 0.9985, 0.999; robot arm 0.21x,
-        0.17x, 1.76x); for trajectories that revisit a region only after many more
-        observations than that, use a value closer to 1.
+        periodic and robot-arm streams (``bench/bench_sogp_forgetting.py``; recent RMSE
+        against the sliding window, the worst of 8 checkpoints over 2e5 updates at capacity
+        20: circle 1.51x, 0.81x, 0.56x for 0.998, 0.9985, 0.999; robot arm 0.21x, 0.17x,
+        1.76x); for trajectories that revisit a region only after many more observations
+        than that, use a value closer to 1.
     optimizer : {"fmin_l_bfgs_b"} or None, default=None
         ``None`` keeps the kernel hyperparameters and ``alpha`` fixed.  Otherwise, before
         streaming, they are learned by maximising the exact marginal likelihood of a
