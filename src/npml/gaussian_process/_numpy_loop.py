@@ -92,7 +92,9 @@ class NumpyLoop:
         self.R[:n, :n] = np.tril(st.R[:n, :n])
         self.c = n
         self.Rflat = self.R.reshape(-1, order="F")  # a view: strided rows for drot
-        self.mflat = st.m.reshape(-1, order="F")
+        if not st.m.flags.f_contiguous:
+            st.m = np.asfortranarray(st.m)
+        self.mflat = st.m.reshape(-1, order="F")  # a view (Fortran order): rows for drot
         self.rhs = np.zeros((size, 2 + st.m.shape[1]), order="F")
         self.phi = np.zeros(self.R.shape[1])
         self.ones = np.ones(st.m.shape[1])
