@@ -332,3 +332,25 @@ def test_numpy_loop_matches_the_compiled_loop_on_a_long_correlated_stream(
     np.testing.assert_allclose(m1, m0, rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(s1, s0, rtol=1e-7, atol=1e-8)
     _assert_healthy(g1, kernel, s.data[-500:])
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+@pytest.mark.parametrize("rows", [1, 32])
+def test_a_drifted_running_inverse_diagonal_does_not_keep_new_points_out(loop, rows):
+    # After 10^5 steps at capacity on a dense time series one running entry of
+    # diag(K_B^-1) was measured negative, and a swap test that trusted it kept every new
+    # point out: the model froze at the prior.  The test must read the exact entry.
+    X = np.linspace(0.0, 60.0, 600)[:, None]
+    gp = SparseOnlineGPRegressor(K.RBF(5.0), alpha=0.0025, capacity=20, loop=loop)
+    gp.fit(X, np.sin(X[:, 0] / 3))
+    state = gp._state
+    state.qdiag[: state.n] = -1.0  # the drift that froze the model, on every vector
+    Xn = np.linspace(61.0, 80.0, 32)[:, None]
+    yn = np.sin(Xn[:, 0] / 3)
+    if rows == 1:
+        for i in range(len(Xn)):
+            gp.partial_fit(Xn[i : i + 1], yn[i : i + 1])
+    else:
+        gp.partial_fit(Xn, yn)
+    _, std = gp.predict(Xn[-5:], return_std=True)
+    assert std.max() < 0.2  # the prior std is 1: new basis vectors were admitted

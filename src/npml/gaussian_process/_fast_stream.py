@@ -67,6 +67,20 @@ if HAVE_NUMBA:
             out[j] = v
 
     @njit(cache=True, fastmath=_FM)
+    def _inverse_diagonal(LT, n, v):
+        """(K_B^{-1})_vv = ||L^{-1} e_v||^2, O((n - v)^2) (_updates.inverse_diagonal_entry)."""
+        z = np.zeros(n)
+        z[v] = 1.0
+        s = 0.0
+        for j in range(v, n):
+            col = LT[j]
+            zj = z[j] / col[j]
+            s += zj * zj
+            for i in range(j + 1, n):
+                z[i] -= col[i] * zj
+        return s
+
+    @njit(cache=True, fastmath=_FM)
     def _back(LT, n, Win, Wout, r):
         """Wout[c, :n] = L^{-T} Win[c, :n] for c < r (dot form over columns of L).
 
@@ -458,7 +472,7 @@ if HAVE_NUMBA:
                     # stays out unless it is more novel than the victim's discounted
                     # leave-one-out novelty.
                     e = Wout[1, victim]
-                    q = qd[victim] + e * e * inv_g
+                    q = _inverse_diagonal(LT, n, victim) + e * e * inv_g
                     age = 0 if victim == near else now - seen[victim]
                     if gamma * q * kd[victim] < kxx * math.exp(age * log_forgetting):
                         victim = n

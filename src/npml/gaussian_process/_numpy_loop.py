@@ -42,7 +42,13 @@ import math
 import numpy as np
 from scipy.linalg import blas
 
-from ._updates import SOGPState, _keeps_out, deletion_scores, redundant_basis_vector
+from ._updates import (
+    SOGPState,
+    _keeps_out,
+    deletion_scores,
+    inverse_diagonal_entry,
+    redundant_basis_vector,
+)
 
 __all__ = ["EXTRA_COLUMNS", "NumpyLoop"]
 
@@ -235,7 +241,7 @@ class NumpyLoop:
                 if victim < n and _keeps_out(
                     gamma,
                     kxx,
-                    qd[victim],
+                    inverse_diagonal_entry(L, n, victim) + inc[victim],
                     st.kdiag[victim],
                     0 if victim == near else stamp - st.seen[victim],
                     self.log_forgetting,

@@ -414,7 +414,12 @@ def observe(
                     age[near] = 0
                 victim = int(np.argmin(_kl_log_scores(alpha, pd, age, forgetting)))
                 if victim < n and _keeps_out(
-                    gamma, kxx, qd[victim], state.kdiag[victim], age[victim], math.log(forgetting)
+                    gamma,
+                    kxx,
+                    inverse_diagonal_entry(L, n, victim) + inc[victim],
+                    state.kdiag[victim],
+                    age[victim],
+                    math.log(forgetting),
                 ):
                     victim = n
             if victim == n:
@@ -483,6 +488,21 @@ def check_committed(state: SOGPState) -> None:
     )
     if not ok:
         raise FloatingPointError("the update wrote non-finite values")
+
+
+def inverse_diagonal_entry(L: np.ndarray, n: int, v: int) -> float:
+    """``(K_B^{-1})_vv = ||L^{-1} e_v||^2`` from the Cholesky factor, O((n - v)^2).
+
+    The swap test reads this entry exactly rather than from ``qdiag``: the running
+    diagonal is updated by differences of numbers as large as ``1 / (novelty floor)``,
+    and after 10^5 steps at capacity one entry was measured negative (-6 where the exact
+    value is 1e9), which made a swap test that trusted it keep every new point out for
+    good (the model froze).  The test runs only when a point would replace a vector.
+    """
+    rhs = np.zeros(n - v)
+    rhs[0] = 1.0
+    z = _dtrsv(L[v:n, v:n], rhs, lower=1)
+    return float(z @ z)
 
 
 def _keeps_out(
