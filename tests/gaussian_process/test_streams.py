@@ -116,6 +116,20 @@ def test_recent_accuracy_is_at_least_that_of_a_sliding_window(kind, d, capacity)
 
 
 @needs_numba
+def test_no_churn_on_a_periodic_trajectory_at_a_tight_capacity():
+    # 20 basis vectors for a lap of 13 length scales and little noise: before the swap rule
+    # (_updates: a novel point replaces the KL victim only if it is more novel than the
+    # victim's discounted leave-one-out novelty) the basis bunched behind the current point
+    # and the error was 3-5x the window's (measured 0.21x with the rule at this length).
+    s = make_stream("circle", 50_000, n_features=3, noise=0.01, random_state=0)
+    kernel = K.RBF(s.length_scale)
+    recent, truth = s.data[-2000:], s.truth[-2000:]
+    window = _rmse(_window_gp(s.data, s.target, kernel, 1e-4, 20).predict(recent), truth)
+    gp = SparseOnlineGPRegressor(kernel, alpha=1e-4, capacity=20).fit(s.data, s.target)
+    assert _rmse(gp.predict(recent), truth) <= 1.25 * window
+
+
+@needs_numba
 def test_without_forgetting_the_kl_rule_freezes_under_drift():
     # The finding behind the default: the KL score of a fresh basis vector carries one
     # observation and loses against vectors backed by thousands, so the basis stays behind
@@ -125,10 +139,12 @@ def test_without_forgetting_the_kl_rule_freezes_under_drift():
     recent, truth = s.data[-2000:], s.truth[-2000:]
     window = _rmse(_window_gp(s.data, s.target, kernel, 0.0025, 30).predict(recent), truth)
     frozen = SparseOnlineGPRegressor(kernel, alpha=0.0025, capacity=30, forgetting=1.0)
-    # (1.8x the window's error when measured; the bar is 1.25x.)
-    assert _rmse(frozen.fit(s.data, s.target).predict(recent), truth) > 1.5 * window
+    lagging = _rmse(frozen.fit(s.data, s.target).predict(recent), truth)
     default = SparseOnlineGPRegressor(kernel, alpha=0.0025, capacity=30).fit(s.data, s.target)
-    assert _rmse(default.predict(recent), truth) < 0.25 * window
+    ours = _rmse(default.predict(recent), truth)
+    # Measured: 1.23x the window's error without forgetting, 0.050x with the default.
+    assert lagging > window and lagging > 10 * ours
+    assert ours < 0.25 * window
 
 
 # ----------------------------------------------------------------------------- exact mode
@@ -286,3 +302,55 @@ def test_kernels_outside_the_compiled_loop_get_compiled_steps(rng):
     b = SparseOnlineGPRegressor(kernel, capacity=20, loop="numpy").fit(X, y)
     np.testing.assert_array_equal(a.basis_vectors_, b.basis_vectors_)
     np.testing.assert_allclose(a.predict(X[:20]), b.predict(X[:20]), rtol=1e-10, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- the two loops
+@needs_numba
+@pytest.mark.parametrize("deletion", ["kl", "oldest"])
+@pytest.mark.parametrize("kind", ["random_walk", "circle"])
+def test_numpy_loop_matches_the_compiled_loop_on_a_long_correlated_stream(
+    kind, deletion, monkeypatch
+):
+    # Long enough for ~100 deletions; with 4 spare columns the numpy loop's general square
+    # root is compacted by an LQ factorisation every 4 deletions, and batches of 1,500 rows
+    # end with its re-triangularisation.
+    import npml.gaussian_process._numpy_loop as numpy_loop
+
+    monkeypatch.setattr(numpy_loop, "EXTRA_COLUMNS", 4)
+    s = make_stream(kind, 6_000, n_features=3, noise=0.02, random_state=1)
+    kernel = K.RBF(s.length_scale)
+    out = []
+    for loop in ("compiled", "numpy"):
+        gp = SparseOnlineGPRegressor(kernel, alpha=4e-4, capacity=15, deletion=deletion, loop=loop)
+        for start in range(0, 6_000, 1_500):
+            gp.partial_fit(s.data[start : start + 1_500], s.target[start : start + 1_500])
+        out.append((gp.predict(s.data[-500:], return_std=True), gp))
+    (m0, s0), g0 = out[0]
+    (m1, s1), g1 = out[1]
+    assert g1._state.n_changes > 60
+    np.testing.assert_array_equal(np.sort(g0.basis_vectors_, 0), np.sort(g1.basis_vectors_, 0))
+    np.testing.assert_allclose(m1, m0, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(s1, s0, rtol=1e-7, atol=1e-8)
+    _assert_healthy(g1, kernel, s.data[-500:])
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+@pytest.mark.parametrize("rows", [1, 32])
+def test_a_drifted_running_inverse_diagonal_does_not_keep_new_points_out(loop, rows):
+    # After 10^5 steps at capacity on a dense time series one running entry of
+    # diag(K_B^-1) was measured negative, and a swap test that trusted it kept every new
+    # point out: the model froze at the prior.  The test must read the exact entry.
+    X = np.linspace(0.0, 60.0, 600)[:, None]
+    gp = SparseOnlineGPRegressor(K.RBF(5.0), alpha=0.0025, capacity=20, loop=loop)
+    gp.fit(X, np.sin(X[:, 0] / 3))
+    state = gp._state
+    state.qdiag[: state.n] = -1.0  # the drift that froze the model, on every vector
+    Xn = np.linspace(61.0, 80.0, 32)[:, None]
+    yn = np.sin(Xn[:, 0] / 3)
+    if rows == 1:
+        for i in range(len(Xn)):
+            gp.partial_fit(Xn[i : i + 1], yn[i : i + 1])
+    else:
+        gp.partial_fit(Xn, yn)
+    _, std = gp.predict(Xn[-5:], return_std=True)
+    assert std.max() < 0.2  # the prior std is 1: new basis vectors were admitted

@@ -24,6 +24,7 @@ from ..kernels import (
 )
 from ..utils._sklearn_compat import Interval, StrOptions, validate_params
 from . import _fast_stream
+from ._numpy_loop import NumpyLoop
 from ._updates import (
     NOVELTY_FLOOR,
     REDUNDANCY_FLOOR,
@@ -37,6 +38,11 @@ from ._updates import (
 __all__ = ["MIN_NOISE_RATIO", "SparseOnlineGPRegressor"]
 
 _MIN_BUFFER = 16
+#: Batches of at least this many rows run the numpy loop with a general covariance square
+#: root (``_numpy_loop``: cheaper steps, one O(k^3) re-triangularisation per batch); shorter
+#: ones, a one-row ``partial_fit`` in a control loop included, the triangular steps of
+#: ``_updates.observe``.  The two agree to round-off.
+_GENERAL_MIN_ROWS = 16
 
 #: Lower bound of the learned noise variance relative to the variance of the targets
 #: (``optimizer`` set): a signal-to-noise ratio of at most 1e6, where projecting a point
@@ -98,21 +104,25 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         other vector with the moment-matching one, which keeps the exact marginal posterior
         of the remaining basis values (Csató–Opper's correction distorts the posterior when
         the removed vector is informative, as a sliding window's oldest vector is).
-    forgetting : float in (0, 1], default=0.998
+    forgetting : float in (0, 1], default=0.9985
         Discount of a basis vector's KL score per observation since it was last the nearest
         basis vector to an input (``deletion="kl"`` only).  Without it (1.0) the KL rule
-        freezes under drift: a fresh vector's score holds one observation and loses against
-        vectors backed by thousands, so no basis vector survives in a new region.  The
+        lags under drift: a fresh vector's score holds one observation and loses against
+        vectors backed by thousands, so few basis vectors survive in a new region.  The
         discount is the KL score after back-to-prior forgetting of the information the
-        vector has not refreshed; it leaves the posterior itself untouched.  0.998 (a
-        half-life of about 350 observations) was chosen from measurements on drifting,
-        periodic and robot-arm streams (recent RMSE against a same-budget sliding-window
-        exact GP on a dense time series, capacity 30: 1.8x without forgetting, 0.11x, 0.05x,
-        0.05x for 0.9995, 0.999, 0.998); for trajectories that revisit a region only after
-        many more observations than that, use a value closer to 1.  At a capacity that
-        barely covers a periodic trajectory (20 basis vectors for a lap of 13 length scales)
-        the default ``tol`` makes the basis churn near the current point; ``tol=1e-2`` then
-        gives 0.19x the window's error where the default gives 3.1x.
+        vector has not refreshed; it leaves the posterior itself untouched.  At capacity a
+        novel point replaces the KL rule's victim only if it is more novel (relative to
+        ``k(x, x)``) than the victim is given the other basis vectors, that leave-one-out
+        novelty discounted the same way: a swap must not leave the basis more redundant
+        (without this rule, on a periodic trajectory at a capacity that barely covers it,
+        the basis bunched behind the current point: 3.1x the error of a same-budget
+        sliding-window exact GP).  0.9985
+        (a half-life of about 460 observations) was chosen from measurements on drifting,
+        periodic and robot-arm streams (``bench/bench_sogp_forgetting.py``; recent RMSE
+        against the sliding window, the worst of 8 checkpoints over 2e5 updates at capacity
+        20: circle 1.51x, 0.81x, 0.56x for 0.998, 0.9985, 0.999; robot arm 0.21x, 0.17x,
+        1.76x); for trajectories that revisit a region only after many more observations
+        than that, use a value closer to 1.
     optimizer : {"fmin_l_bfgs_b"} or None, default=None
         ``None`` keeps the kernel hyperparameters and ``alpha`` fixed.  Otherwise, before
         streaming, they are learned by maximising the exact marginal likelihood of a
@@ -214,7 +224,7 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         n_optimizer_samples=500,
         n_restarts_optimizer=0,
         random_state=None,
-        forgetting=0.998,
+        forgetting=0.9985,
         loop="auto",
     ):
         self.kernel = kernel
@@ -457,26 +467,40 @@ class SparseOnlineGPRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
                 rule == "oldest",
                 float(np.log(forgetting)),
             )
+        elif X.shape[0] >= _GENERAL_MIN_ROWS:
+            stepper = NumpyLoop(
+                st, noise, max(tol, NOVELTY_FLOOR), REDUNDANCY_FLOOR, capacity, rule, forgetting
+            )
+        general = isinstance(stepper, NumpyLoop)
         kx = np.zeros(st.size)
         for i in range(X.shape[0]):
             x = X[i]
             if st.n == st.size and st.size < max_size:
-                st = grow(st, min(max_size, 2 * st.size))
+                if general:
+                    st = grow(stepper.finish(), min(max_size, 2 * st.size))
+                    stepper.replace_state(st)
+                else:
+                    st = grow(st, min(max_size, 2 * st.size))
             if kx.shape[0] != st.size:
                 kx = np.zeros(st.size)
             n = st.n
             kx[:n] = kvec(x, st.B[:n])
             kx[n:] = 0.0  # after a deletion the tail holds stale values
             before = st.n_changes
-            if stepper is None:
+            if general:
+                stepper.step(x, Y[i], kx, kdiag(x), stamp + i)
+            elif not compiled:
                 observe(
                     st, x, Y[i], kx, kdiag(x), noise, tol, stamp + i, capacity, rule, forgetting
                 )
             elif not stepper.step(st, x, Y[i], kx, kdiag(x), stamp + i):
                 raise FloatingPointError(f"non-finite quantities at row {i} of the batch")
             if st.n_changes // refresh_every != before // refresh_every:
-                refresh_diagonals(st)
-        return st
+                if general:
+                    stepper.refresh_diagonals()
+                else:
+                    refresh_diagonals(st)
+        return stepper.finish() if general else st
 
     # ------------------------------------------------------------------ prediction
     def kernel_expansion(self) -> KernelExpansion:

@@ -89,6 +89,19 @@ to the posterior itself was measured to cost accuracy on every stream (it discar
 information that is still true), while discounting the score lets the basis follow the
 trajectory and keeps periodic streams' far side.
 
+**Swaps at capacity.**  When the basis is full, admitting a novel point means deleting
+another vector.  The KL score is myopic about that trade: with little noise, a point's
+single observation pins its coefficient down, so a fresh point often outscores vectors
+elsewhere, and at a capacity that barely covers a periodic trajectory the basis bunched
+behind the current point, leaving the rest of the lap uncovered (3.1x the error of a
+same-budget sliding window).  So a novel point replaces the KL rule's
+victim ``b_v`` only if its relative novelty ``gamma / k(x, x)`` exceeds the victim's
+relative leave-one-out novelty ``1 / ((K_B^{-1})_vv k(b_v, b_v))`` (with the point added)
+times the victim's forgetting discount ``forgetting ** tau_v``; otherwise the step is the
+sparse update.  A swap then never leaves the basis more redundant than it was, while a
+drifting input, whose points are novel and whose old vectors are discounted, still moves
+the basis along.
+
 **Which points become basis vectors.**  A point is added only if its novelty is above
 ``max(tol, NOVELTY_FLOOR) * k(x, x)``; otherwise it is projected (sparse update).  Adding a
 point lowers the leave-one-out novelty ``1 / (K_B^{-1})_ii`` of its neighbours; a basis
@@ -130,8 +143,10 @@ elsewhere), so BLAS triangular routines may run on the whole buffer: a zero-padd
 row then gives zero-padded results.
 
 Everything here is a plain function of an explicit :class:`SOGPState`; the estimator in
-``_sparse_online.py`` validates, streams and exposes it, and :mod:`._fast_stream` runs the
-same steps compiled.
+``_sparse_online.py`` validates, streams and exposes it, :mod:`._fast_stream` runs the
+same steps compiled, and :mod:`._numpy_loop` runs them for long numpy batches with ``R``
+kept general (not triangular) within the batch, which turns each step into a few BLAS-2
+calls (short batches use :func:`observe` itself).
 """
 
 from __future__ import annotations
@@ -398,6 +413,15 @@ def observe(
                 if near >= 0:
                     age[near] = 0
                 victim = int(np.argmin(_kl_log_scores(alpha, pd, age, forgetting)))
+                if victim < n and _keeps_out(
+                    gamma,
+                    kxx,
+                    inverse_diagonal_entry(L, n, victim) + inc[victim],
+                    state.kdiag[victim],
+                    age[victim],
+                    math.log(forgetting),
+                ):
+                    victim = n
             if victim == n:
                 add = False  # full update then removing x is the sparse update
         if near >= 0:
@@ -464,6 +488,34 @@ def check_committed(state: SOGPState) -> None:
     )
     if not ok:
         raise FloatingPointError("the update wrote non-finite values")
+
+
+def inverse_diagonal_entry(L: np.ndarray, n: int, v: int) -> float:
+    """``(K_B^{-1})_vv = ||L^{-1} e_v||^2`` from the Cholesky factor, O((n - v)^2).
+
+    The swap test reads this entry exactly rather than from ``qdiag``: the running
+    diagonal is updated by differences of numbers as large as ``1 / (novelty floor)``,
+    and after 10^5 steps at capacity one entry was measured negative (-6 where the exact
+    value is 1e9), which made a swap test that trusted it keep every new point out for
+    good (the model froze).  The test runs only when a point would replace a vector.
+    """
+    rhs = np.zeros(n - v)
+    rhs[0] = 1.0
+    z = _dtrsv(L[v:n, v:n], rhs, lower=1)
+    return float(z @ z)
+
+
+def _keeps_out(
+    gamma: float, kxx: float, q: float, kdiag: float, age: int, log_forgetting: float
+) -> bool:
+    """Whether a novel point stays out instead of replacing the KL rule's victim.
+
+    The swap goes ahead only if the point's relative novelty ``gamma / k(x, x)`` exceeds
+    the victim's relative leave-one-out novelty ``1 / (q k(b, b))`` (``q`` its entry of
+    ``K_B^{-1}`` with the point added) discounted by ``forgetting ** age`` like its score:
+    a swap must not leave the basis more redundant than it was (see the module docstring).
+    """
+    return gamma * q * kdiag < kxx * math.exp(age * log_forgetting)
 
 
 def _kl_log_scores(alpha, pdiag, age, forgetting):
