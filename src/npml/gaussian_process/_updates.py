@@ -495,8 +495,8 @@ def inverse_diagonal_entry(L: np.ndarray, n: int, v: int) -> float:
 
     The swap test reads this entry exactly rather than from ``qdiag``: the running
     diagonal is updated by differences of numbers as large as ``1 / (novelty floor)``,
-    and after 10^5 steps at capacity one entry was measured negative (-6 where the exact
-    value is 1e9), which made a swap test that trusted it keep every new point out for
+    and after 9e4 updates (2e4 at capacity) one entry was measured negative (-6 where the
+    exact value is about 1e9), which made a swap test that trusted it keep every new point out for
     good (the model froze).  The test runs only when a point would replace a vector.
     """
     rhs = np.zeros(n - v)
