@@ -18,7 +18,6 @@ import argparse
 import datetime
 import json
 import platform
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -26,22 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from npml.rl.tasks import GAUSSIAN_ONLY, TASKS, make_learner
+from timing_tools import same_setting
 
 OUT = Path(__file__).parent / "results" / "rl_learning.json"
-
-
-#: arguments that do not change a run: a results file is resumed when the others agree
-_FREE = ("seeds", "out")
-
-
-def _same_setting(ap: argparse.ArgumentParser, old_command: str, args) -> bool:
-    """Whether ``old_command`` ran the same tasks/methods/budget as ``args`` (seeds and the
-    output path may differ: more seeds extend a file, and its finished runs are kept)."""
-    try:
-        old = ap.parse_args(shlex.split(old_command)[2:])
-    except SystemExit:
-        return False
-    return all(getattr(old, k) == getattr(args, k) for k in vars(args) if k not in _FREE)
 
 
 def main(argv=None) -> None:
@@ -68,7 +54,7 @@ def main(argv=None) -> None:
     }
     if args.out.exists():  # resume: keep finished runs of the same command
         old = json.loads(args.out.read_text())
-        if _same_setting(ap, str(old.get("command", "")), args):
+        if same_setting(ap, str(old.get("command", "")), args):
             record["runs"] = old.get("runs", {})
             record["date"] = ", ".join(
                 sorted({*str(old.get("date", "")).split(", "), record["date"]})

@@ -32,7 +32,6 @@ import argparse
 import datetime
 import json
 import platform
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from npml.rl.tasks import TASKS
+from timing_tools import same_setting
 
 OUT = Path(__file__).parent / "results" / "rl_peers.json"
 
@@ -168,18 +168,6 @@ def _run(algo: str, task: str, seed: int, budget: int, hp: dict) -> dict:
     return {"steps": steps, "episode_return": returns}
 
 
-_FREE = ("seeds", "out")
-
-
-def _same_setting(ap: argparse.ArgumentParser, old_command: str, args) -> bool:
-    """Whether ``old_command`` ran the same setting as ``args`` (all but seeds and output)."""
-    try:
-        old = ap.parse_args(shlex.split(old_command)[2:])
-    except SystemExit:
-        return False
-    return all(getattr(old, k) == getattr(args, k) for k in vars(args) if k not in _FREE)
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
@@ -211,7 +199,7 @@ def main(argv=None) -> None:
     }
     if args.out.exists():
         old = json.loads(args.out.read_text())
-        if _same_setting(ap, str(old.get("command", "")), args):
+        if same_setting(ap, str(old.get("command", "")), args):
             record["runs"] = old.get("runs", {})
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for task in args.tasks:

@@ -1,7 +1,9 @@
-"""Shared timing helper of the benchmark scripts (medians: this machine is noisy)."""
+"""Shared helpers of the benchmark scripts: medians (this machine is noisy), resumable runs."""
 
 from __future__ import annotations
 
+import argparse
+import shlex
 import time
 
 import numpy as np
@@ -15,3 +17,21 @@ def median_time(fn, repeats: int):
         out = fn()
         times.append(time.perf_counter() - t0)
     return out, float(np.median(times))
+
+
+def same_setting(
+    ap: argparse.ArgumentParser,
+    old_command: str,
+    args: argparse.Namespace,
+    free: tuple[str, ...] = ("seeds", "out"),
+) -> bool:
+    """Whether ``old_command`` (a results file's ``command``) ran the setting of ``args``.
+
+    The arguments named in ``free`` may differ: more seeds extend a results file and its
+    finished runs are kept, whatever the output path.
+    """
+    try:
+        old = ap.parse_args(shlex.split(old_command)[2:])
+    except SystemExit:
+        return False
+    return all(getattr(old, k) == getattr(args, k) for k in vars(args) if k not in free)
