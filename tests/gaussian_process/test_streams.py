@@ -66,6 +66,8 @@ STREAMS = [
     ("time_series", 1, 30, 1e-2),
     ("circle", 3, 20, 1e-4),
     ("wam", 4, 50, 1e-4),
+    ("random_walk", 2, 200, 1e-1),  # the noise range runs to 1e-1
+    ("circle", 3, 20, 1e-1),
 ]
 
 
