@@ -12,10 +12,9 @@ from npml.rl import (
 from npml.rl.tasks import TASKS, first_step_reaching, make_learner
 
 
-def test_learning_on_the_lq_oracle_improves_the_exact_return():
-    task = LinearQuadraticTask()
-    K0 = np.array([[-0.2, -0.2]])
-    learner = PolicyGradientLearner(
+def _lq_learner(K0):
+    """Cross-fitted Monte-Carlo PG on the LQ task from gain ``K0``, 6000 steps, seed 0."""
+    return PolicyGradientLearner(
         "npml/LinearQuadratic-v0",
         LinearGaussianPolicy(K0, 0.3),
         estimator=GPPolicyGradient("mc", baseline="crossfit", capacity=40),
@@ -23,19 +22,18 @@ def test_learning_on_the_lq_oracle_improves_the_exact_return():
         learning_rate=0.05,
         random_state=0,
     ).learn(6000)
+
+
+def test_learning_on_the_lq_oracle_improves_the_exact_return():
+    task = LinearQuadraticTask()
+    K0 = np.array([[-0.2, -0.2]])
+    learner = _lq_learner(K0)
     J0 = task.expected_return(K0, horizon=30, action_std=0.3)
     J1 = task.expected_return(learner.policy_.gain, horizon=30, action_std=0.3)
     assert J1 > J0
     assert learner.history_["steps"][-1] == learner.n_steps_ >= 6000
     # repeatable: the same seed gives the same policy
-    again = PolicyGradientLearner(
-        "npml/LinearQuadratic-v0",
-        LinearGaussianPolicy(K0, 0.3),
-        estimator=GPPolicyGradient("mc", baseline="crossfit", capacity=40),
-        episodes_per_iter=20,
-        learning_rate=0.05,
-        random_state=0,
-    ).learn(6000)
+    again = _lq_learner(K0)
     np.testing.assert_allclose(again.policy_.theta, learner.policy_.theta)
 
 
