@@ -45,6 +45,7 @@ from scipy.linalg import blas
 from ._updates import (
     SOGPState,
     _keeps_out,
+    append_basis_row,
     deletion_scores,
     inverse_diagonal_entry,
     redundant_basis_vector,
@@ -256,15 +257,7 @@ class NumpyLoop:
             st.seen[near] = stamp
         c = self.c
         resid = (y - mu) / beta
-        L[n, :n] = a[:n]
-        L[n, n] = delta
-        st.B[n] = x
-        st.kdiag[n] = kxx
-        st.birth[n] = st.seen[n] = stamp
-        st.qdiag[:n] = qd
-        st.pdiag[:n] += inc - sf * sf / beta
-        st.qdiag[n] = 1.0 / gamma
-        st.pdiag[n] = 1.0 / gamma - 1.0 / beta
+        append_basis_row(st, x, a, kxx, gamma, beta, qd, inc - sf * sf / beta, stamp)
         # The new coordinate: a row and a column of R with a one at their crossing.
         R[n, c] = 1.0
         phi[c] = delta

@@ -428,15 +428,7 @@ def observe(
             state.seen[near] = stamp
         if add:
             resid = (y - mu) / beta
-            L[n, :n] = a[:n]
-            L[n, n] = delta
-            state.B[n] = x
-            state.kdiag[n] = kxx
-            state.birth[n] = state.seen[n] = stamp
-            state.qdiag[:n] = qd
-            state.pdiag[:n] += inc - sf * sf / beta
-            state.qdiag[n] = 1.0 / gamma
-            state.pdiag[n] = 1.0 / gamma - 1.0 / beta
+            append_basis_row(state, x, a, kxx, gamma, beta, qd, inc - sf * sf / beta, stamp)
             phi = phi.copy()
             phi[n] = delta
             carlson_update(R[: n + 1, : n + 1], phi[: n + 1], noise)
@@ -488,6 +480,37 @@ def check_committed(state: SOGPState) -> None:
     )
     if not ok:
         raise FloatingPointError("the update wrote non-finite values")
+
+
+def append_basis_row(
+    state: SOGPState,
+    x: np.ndarray,
+    a: np.ndarray,
+    kxx: float,
+    gamma: float,
+    beta: float,
+    qd: np.ndarray,
+    dpdiag: np.ndarray,
+    stamp: int,
+) -> None:
+    """Write the basis bookkeeping of a full update that appends ``x`` as vector ``n``.
+
+    The bordered Cholesky row ``[a, sqrt(gamma)]`` of ``L``, the stored input, its prior
+    variance, time stamps and the running diagonals (``qd``: diag of ``K_B^{-1}`` of the
+    old vectors after the update; ``dpdiag``: the change of theirs of ``P``).  The
+    covariance factor, the mean and ``state.n`` are the caller's (each loop keeps its own
+    form of the square root).
+    """
+    n = state.n
+    state.L[n, :n] = a[:n]
+    state.L[n, n] = math.sqrt(gamma)
+    state.B[n] = x
+    state.kdiag[n] = kxx
+    state.birth[n] = state.seen[n] = stamp
+    state.qdiag[:n] = qd
+    state.pdiag[:n] += dpdiag
+    state.qdiag[n] = 1.0 / gamma
+    state.pdiag[n] = 1.0 / gamma - 1.0 / beta
 
 
 def inverse_diagonal_entry(L: np.ndarray, n: int, v: int) -> float:
