@@ -148,7 +148,8 @@ def _run(algo: str, task: str, seed: int, budget: int, hp: dict) -> dict:
     # are the environment's own rewards
     env = make_vec_env(lambda: gym.make(TASKS[task].env_id), n_envs=n_envs, seed=seed)
     if normalize:
-        env = VecNormalize(env)
+        # as rl-baselines3-zoo does: the reward normaliser discounts with the algorithm's gamma
+        env = VecNormalize(env, gamma=float(kw.get("gamma", 0.99)))
 
     steps: list[int] = []
     returns: list[float] = []
