@@ -441,12 +441,14 @@ def test_failed_fit_leaves_the_model_as_it_was(rng):
     np.testing.assert_array_equal(lp.label_distributions_, before)
 
 
-def test_auto_uses_nn_descent_for_large_sparse_input():
+def test_auto_uses_an_approximate_search_for_large_sparse_input():
     pytest.importorskip("pynndescent")
     import npml.semi_supervised._graphs as graphs
 
-    assert graphs.resolve_knn_algorithm("auto", 20_000, 2000, sparse=True) == "nn_descent"
+    large = "rp_forest" if graphs.HAVE_NUMBA else "nn_descent"
+    assert graphs.resolve_knn_algorithm("auto", 20_000, 2000, sparse=True) == large
     assert graphs.resolve_knn_algorithm("auto", 5_000, 2000, sparse=True) == "exact"
+    assert graphs.resolve_knn_algorithm("auto", 10**5, 10) == "nn_descent"
     assert graphs.resolve_knn_algorithm("kd_tree", 10**6, 3) == "kd_tree"
 
 
@@ -503,7 +505,7 @@ def test_sparse_auto_rule_follows_the_exact_cost():
             "exact"
         )
         assert resolve_knn_algorithm("auto", 50, 2000, sparse=True, exact_cost=2 * limit) == (
-            "nn_descent"
+            "rp_forest"
         )
 
 

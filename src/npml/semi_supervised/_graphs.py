@@ -27,6 +27,7 @@ from sklearn.neighbors import NearestNeighbors
 from sklearn.utils import check_random_state
 
 from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg, effective_n_jobs
+from ._knn_forest import forest_knn
 
 try:
     from numba import njit
@@ -51,7 +52,7 @@ __all__ = [
 ]
 
 #: Values of ``knn_graph(algorithm=...)``.
-KNN_ALGORITHMS = ("auto", "kd_tree", "ball_tree", "brute", "nn_descent")
+KNN_ALGORITHMS = ("auto", "kd_tree", "ball_tree", "brute", "nn_descent", "rp_forest")
 #: Values of ``knn_graph(weights=...)``.
 WEIGHTS = ("connectivity", "rbf")
 #: ``algorithm="auto"`` uses NN-descent from this many points on (if pynndescent is
@@ -257,9 +258,11 @@ def resolve_knn_algorithm(
 ) -> str:
     """The search that ``algorithm`` means for data of this size (``"auto"`` resolved).
 
-    Returns ``algorithm`` itself unless it is ``"auto"``, which gives ``"nn_descent"`` or
-    ``"exact"`` (see :data:`NN_DESCENT_MIN_SAMPLES`, :data:`NN_DESCENT_MIN_FEATURES`,
-    :data:`SPARSE_EXACT_MAX_COST` and :data:`NN_DESCENT_MIN_SAMPLES_SPARSE`).
+    Returns ``algorithm`` itself unless it is ``"auto"``, which gives ``"exact"``,
+    ``"nn_descent"`` (dense rows; see :data:`NN_DESCENT_MIN_SAMPLES` and
+    :data:`NN_DESCENT_MIN_FEATURES`) or ``"rp_forest"`` (sparse rows whose exact search
+    would cost more than :data:`SPARSE_EXACT_MAX_COST`; without numba NN-descent from
+    :data:`NN_DESCENT_MIN_SAMPLES_SPARSE` rows).
 
     Parameters
     ----------
@@ -279,12 +282,16 @@ def resolve_knn_algorithm(
         exact_cost = check_scalar_arg(exact_cost, "exact_cost", low=0.0)
     if algorithm != "auto":
         return algorithm
+    if sparse:
+        if HAVE_NUMBA:
+            if exact_cost is None:
+                return "rp_forest" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
+            return "exact" if exact_cost <= SPARSE_EXACT_MAX_COST else "rp_forest"
+        if not _have_pynndescent():
+            return "exact"
+        return "nn_descent" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
     if not _have_pynndescent():
         return "exact"
-    if sparse:
-        if exact_cost is not None and HAVE_NUMBA:
-            return "exact" if exact_cost <= SPARSE_EXACT_MAX_COST else "nn_descent"
-        return "nn_descent" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
     if n_samples >= NN_DESCENT_MIN_SAMPLES and n_features >= NN_DESCENT_MIN_FEATURES:
         return "nn_descent"
     return "exact"
@@ -306,33 +313,39 @@ def knn_graph(
     ----------
     X : array-like or sparse matrix of shape (n_samples, n_features)
         Finite values, below 1e150 in magnitude.  Sparse rows (text-like data) are
-        searched by brute force or NN-descent (both accept CSR).
+        searched by the inverted-index scan, brute force, NN-descent or the forest.
     n_neighbors : int, default=10
         k >= 1 (capped at ``n_samples - 1``).
     weights : {"connectivity", "rbf"}, default="connectivity"
         1 for every edge, or ``exp(-gamma ||x - y||^2)``.
     gamma : float or None, default=None
         RBF width (> 0); ``None`` uses 1 / median squared edge length.
-    algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
+    algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent", "rp_forest"}, \
+default="auto"
         ``"auto"``: NN-descent (approximate) from ``NN_DESCENT_MIN_SAMPLES`` = 30,000 points
-        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features, and for sparse rows whose
-        exact search would cost more than ``SPARSE_EXACT_MAX_COST`` multiply-adds per row
-        (:func:`sparse_exact_cost`; without numba: from ``NN_DESCENT_MIN_SAMPLES_SPARSE``
-        = 10,000 rows), where it was measured faster than exact search; otherwise exact
+        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features; the random-projection
+        forest (approximate, below) for sparse rows whose exact search would cost more than
+        ``SPARSE_EXACT_MAX_COST`` multiply-adds per row (:func:`sparse_exact_cost`; without
+        numba NN-descent from ``NN_DESCENT_MIN_SAMPLES_SPARSE`` = 10,000 rows), where each
+        was measured faster than exact search; otherwise exact
         search: scipy's ``cKDTree`` up to 16 dense features, the inverted-index scan for
         sparse rows (with numba), else scikit-learn's ``NearestNeighbors`` (blocked BLAS
         brute force).  ``"kd_tree"``, ``"ball_tree"`` and ``"brute"`` are passed to
         ``NearestNeighbors``.  ``"nn_descent"``: approximate
         neighbours by NN-descent (``pynndescent``), 4x faster than ``cKDTree`` at 10^5
         points in 10-D with 97% of the exact neighbours found
-        (``bench/bench_label_propagation.py``); inputs of at most ``4 (n_neighbors + 1)``
-        points are searched exactly.  NN-descent's float32 edge lengths are recomputed in
-        float64.
+        (``bench/bench_label_propagation.py``).  ``"rp_forest"``: npml's compiled
+        random-projection forest with neighbour exploration (one thread; see
+        ``bench/bench_knn_graph.py`` for its time and recall against NN-descent and the
+        exact searches).  Inputs of at most ``4 (n_neighbors + 1)`` points are searched
+        exactly.  NN-descent's float32 edge lengths are recomputed in float64.
     random_state : int, RandomState instance or None, default=None
-        Seed of NN-descent's random trees (the exact searches are deterministic).
+        Seed of the approximate searches' random trees (the exact searches are
+        deterministic).
     n_jobs : int or None, default=None
         Threads of the search (scikit-learn's meaning: None = 1 unless in a joblib
-        context, -1 = all cores), passed to cKDTree, NearestNeighbors and NN-descent.
+        context, -1 = all cores), passed to cKDTree, NearestNeighbors and NN-descent
+        (``"rp_forest"`` runs on one thread).
 
     Returns
     -------
@@ -356,16 +369,22 @@ def knn_graph(
     sq_dist = None
     if algorithm == "nn_descent" and n > 4 * (k + 1):
         ind = _nn_descent(X, k + 1, random_state, workers)
-    elif sparse and HAVE_NUMBA and algorithm in ("exact", "nn_descent"):
+    elif algorithm == "rp_forest" and n > 4 * (k + 1):
+        # compiled forest + neighbour exploration; excludes each row itself, so put it back
+        # in front for the common bookkeeping below
+        found, d2, _ = forest_knn(X, k, random_state=random_state)
+        ind = np.hstack([np.arange(n)[:, None], found])
+        sq_dist = np.hstack([np.zeros((n, 1)), d2])
+    elif sparse and HAVE_NUMBA and algorithm in ("exact", "nn_descent", "rp_forest"):
         # inverted-index scan: the same products as scikit-learn's sparse brute force,
         # into a dense accumulator (6x less CPU at 2e4 tf-idf rows: 2.4 s against 14.3 s)
         ind, sq_dist = _sparse_exact_knn(X, k + 1, workers)
-    elif algorithm in ("exact", "nn_descent") and not sparse and X.shape[1] <= 16:
+    elif algorithm in ("exact", "nn_descent", "rp_forest") and not sparse and X.shape[1] <= 16:
         # scipy's cKDTree measured 3x faster than scikit-learn's default search for 100k
         # points in 10-D (7.4 s against 22.3 s on a 2-core machine).
         dist, ind = cKDTree(X).query(X, k=k + 1, workers=workers)
     else:
-        method = "auto" if algorithm in ("exact", "nn_descent") else algorithm
+        method = "auto" if algorithm in ("exact", "nn_descent", "rp_forest") else algorithm
         if sparse:
             method = "brute"  # the only exact search of scikit-learn for sparse rows
         nn = NearestNeighbors(n_neighbors=k + 1, algorithm=method, n_jobs=workers).fit(X)

@@ -219,13 +219,15 @@ class LabelPropagation(ClassifierMixin, BaseEstimator):
         Rescale each class's column so that the predicted class masses match the labelled
         class proportions (Zhu, Ghahramani & Lafferty 2003) before taking the argmax.
     n_neighbors : int, default=7
-    knn_algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent"}, default="auto"
+    knn_algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent", "rp_forest"}, \
+default="auto"
         Neighbour search of ``kernel="knn"`` (see :func:`knn_graph`): ``"auto"`` is exact
         below 30,000 points or 6 features and NN-descent (approximate, the measured faster
         choice) above; sparse rows are searched exactly up to a measured cost per row
-        (:func:`sparse_exact_cost`), by NN-descent above.
+        (:func:`sparse_exact_cost`), by npml's random-projection forest (approximate)
+        above.
     random_state : int, RandomState instance or None, default=None
-        Seed of NN-descent; unused by the exact searches.
+        Seed of the approximate searches; unused by the exact ones.
     gamma : float, default=20.0
         RBF width for ``kernel="rbf"``.
     max_iter : int, default=1000

@@ -1,0 +1,436 @@
+"""Approximate k nearest neighbours of every row: random-projection forest + exploration.
+
+``forest_knn(X, k)`` returns approximate k-NN lists of all rows of a dense array or a CSR
+matrix (squared Euclidean distances), in compiled code (numba) on one thread:
+
+1. **Forest.** ``n_trees`` random-projection trees split the rows by the hyperplane midway
+   between two random rows of a node until at most ``leaf_size`` rows remain (Dasgupta &
+   Freund 2008, as pynndescent initialises); every row is offered the other rows of its
+   leaf.  The rows are first renumbered in the leaf order of one tree, so that rows near in
+   space are near in memory.
+2. **Neighbour exploration** (as in LargeVis, Tang et al. 2016).  Each round offers every
+   row its neighbours' neighbours and its reverse neighbours; a mark array makes each
+   distance computed once per row and round; no heaps shared between rows.
+
+Why not pynndescent (NN-descent), which ``knn_algorithm="nn_descent"`` still offers: on
+sparse rows its distance functions build new index arrays for every pair, and its search of
+10^5 tf-idf rows took 30.8 s, where this one scatters a row into a dense buffer once and
+sweeps the others' nonzeros (``bench/bench_knn_graph.py`` measures both, with the recall of
+the exact neighbours and the share of neighbours of the same class).  On dense data
+pynndescent keeps the higher recall for its time, and ``"auto"`` keeps it there.
+
+Tried and dropped: NN-descent's local join with shared heaps (every pair updates two
+heaps: 3x slower per distance than this exploration on 10^5 10-D points), and, for sparse
+rows, an inverted index without the most frequent words plus an exact rerank of 30
+candidates (10^5 tf-idf rows, 1,452 of 2,000 words kept: 22 s, with 80% of the neighbours
+in the row's class against 99.9% for the exact graph: the informative words of that
+workload are frequent themselves).
+
+Distances: dense rows by sums of squared differences (no cancellation far from the
+origin), sparse ones as ``|x|^2 + |y|^2 - 2 x.y`` clipped at 0, as the exact sparse search
+computes them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from sklearn.utils import check_random_state
+
+from ..utils import check_int_arg, check_scalar_arg
+
+try:
+    from numba import njit
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only without numba
+    HAVE_NUMBA = False
+
+__all__ = ["forest_knn"]
+
+if HAVE_NUMBA:
+    from numba import types
+    from numba.extending import overload
+
+    # Row access, specialised at compile time on the data's type: a 2-D array (dense rows)
+    # or a tuple (indptr, indices, data, squared norms) (CSR rows).  A buffer of the data's
+    # width holds one row (or a difference of two) scattered out.
+
+    def _scatter(D, buf, i, sign):  # buf += sign * row i
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _unscatter(D, buf, i):  # zero buf again (sparse: only row i's entries)
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _load(D, buf, i):  # before _dist(D, buf, i, q): sparse rows scatter row i
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _unload(D, buf, i):  # after it
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _row_dot(D, buf, i):  # row i . buf
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _dist(D, buf, p, q):  # squared distance; sparse rows: row p scattered into buf
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _split_offset(D, buf, a, b):  # (row a - row b) . (row a + row b) / 2, buf = a - b
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _is_dense(D):
+        return isinstance(D, types.Array)
+
+    @overload(_scatter)
+    def _ol_scatter(D, buf, i, sign):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, i, sign):
+                for t in range(D.shape[1]):
+                    buf[t] += sign * D[i, t]
+
+        else:
+
+            def impl(D, buf, i, sign):
+                indptr, indices, data = D[0], D[1], D[2]
+                for a in range(indptr[i], indptr[i + 1]):
+                    buf[indices[a]] += sign * data[a]
+
+        return impl
+
+    @overload(_unscatter)
+    def _ol_unscatter(D, buf, i):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, i):
+                buf[:] = 0.0
+
+        else:
+
+            def impl(D, buf, i):
+                indptr, indices = D[0], D[1]
+                for a in range(indptr[i], indptr[i + 1]):
+                    buf[indices[a]] = 0.0
+
+        return impl
+
+    @overload(_load)
+    def _ol_load(D, buf, i):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, i):
+                pass
+
+        else:
+
+            def impl(D, buf, i):
+                _scatter(D, buf, i, 1.0)
+
+        return impl
+
+    @overload(_unload)
+    def _ol_unload(D, buf, i):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, i):
+                pass
+
+        else:
+
+            def impl(D, buf, i):
+                _unscatter(D, buf, i)
+
+        return impl
+
+    @overload(_row_dot)
+    def _ol_row_dot(D, buf, i):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, i):
+                s = 0.0
+                for t in range(D.shape[1]):
+                    s += D[i, t] * buf[t]
+                return s
+
+        else:
+
+            def impl(D, buf, i):
+                indptr, indices, data = D[0], D[1], D[2]
+                s = 0.0
+                for a in range(indptr[i], indptr[i + 1]):
+                    s += data[a] * buf[indices[a]]
+                return s
+
+        return impl
+
+    @overload(_dist)
+    def _ol_dist(D, buf, p, q):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, p, q):
+                s = 0.0
+                for t in range(D.shape[1]):
+                    e = D[p, t] - D[q, t]
+                    s += e * e
+                return s
+
+        else:
+
+            def impl(D, buf, p, q):
+                indptr, indices, data, sq = D[0], D[1], D[2], D[3]
+                s = 0.0
+                for a in range(indptr[q], indptr[q + 1]):
+                    s += data[a] * buf[indices[a]]
+                d = sq[p] + sq[q] - 2.0 * s
+                return d if d > 0.0 else 0.0
+
+        return impl
+
+    @overload(_split_offset)
+    def _ol_split_offset(D, buf, a, b):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, buf, a, b):
+                off = 0.0
+                for t in range(D.shape[1]):
+                    off += buf[t] * 0.5 * (D[a, t] + D[b, t])
+                return off
+
+        else:
+
+            def impl(D, buf, a, b):
+                sq = D[3]
+                return 0.5 * (sq[a] - sq[b])
+
+        return impl
+
+    @njit(cache=True, nogil=True)
+    def _update_row(D, buf, nd, ni, mark, p, cand, n_cand):  # pragma: no cover - compiled
+        # Offer the rows cand[:n_cand] to row p's list (nd, ni: ascending distances, their
+        # rows).  mark[j] == p flags rows already offered to p in this call (its current
+        # neighbours, itself, repeats): each distance is computed once.  Returns the
+        # number of insertions.
+        k = nd.shape[1]
+        mark[p] = p
+        for t in range(k):
+            j = ni[p, t]
+            if j >= 0:
+                mark[j] = p
+        _load(D, buf, p)
+        changed = 0
+        for c in range(n_cand):
+            q = cand[c]
+            if mark[q] == p:
+                continue
+            mark[q] = p
+            d = _dist(D, buf, p, q)
+            if d < nd[p, k - 1]:
+                t = k - 1
+                while t > 0 and nd[p, t - 1] > d:
+                    nd[p, t] = nd[p, t - 1]
+                    ni[p, t] = ni[p, t - 1]
+                    t -= 1
+                nd[p, t] = d
+                ni[p, t] = q
+                changed += 1
+        _unload(D, buf, p)
+        return changed
+
+    @njit(cache=True, nogil=True)
+    def _forest(D, n, width, nd, ni, n_trees, leaf_size, seed, offer=True):  # pragma: no cover
+        # n_trees random-projection trees; with offer, every row is offered the other rows
+        # of its leaf.  Returns the row order of the last tree's leaves.
+        # numba's own generator (seeded here, per thread): np.random.Generator is not
+        # available in compiled code
+        np.random.seed(seed)  # noqa: NPY002
+        buf = np.zeros(width)
+        order = np.arange(n)
+        margin = np.empty(n)
+        mark = np.full(n, -1, dtype=np.int64)
+        stack = np.empty((2 * n + 2, 2), dtype=np.int64)
+        for _tree in range(n_trees):
+            for i in range(n):
+                order[i] = i
+            stack[0, 0] = 0
+            stack[0, 1] = n
+            top = 1
+            while top > 0:
+                top -= 1
+                lo = stack[top, 0]
+                hi = stack[top, 1]
+                m = hi - lo
+                if m <= leaf_size:
+                    if offer:
+                        leaf = order[lo:hi]
+                        for a in range(m):
+                            _update_row(D, buf, nd, ni, mark, leaf[a], leaf, m)
+                    continue
+                # hyperplane midway between two random rows of the node
+                a = order[lo + np.random.randint(m)]  # noqa: NPY002
+                b = order[lo + np.random.randint(m)]  # noqa: NPY002
+                _scatter(D, buf, a, 1.0)
+                _scatter(D, buf, b, -1.0)
+                off = _split_offset(D, buf, a, b)
+                for r in range(lo, hi):
+                    margin[r] = _row_dot(D, buf, order[r]) - off
+                _unscatter(D, buf, a)
+                _unscatter(D, buf, b)
+                # partition: margin < 0 left; ties (and a == b) go either way at random
+                left = lo
+                right = hi - 1
+                while left <= right:
+                    g = margin[left]
+                    if g < 0.0 or (g == 0.0 and np.random.random() < 0.5):  # noqa: NPY002
+                        left += 1
+                    else:
+                        o = order[left]
+                        order[left] = order[right]
+                        order[right] = o
+                        mm = margin[left]
+                        margin[left] = margin[right]
+                        margin[right] = mm
+                        right -= 1
+                split = left
+                if split == lo or split == hi:
+                    split = lo + m // 2  # a degenerate cut (duplicates): halve the node
+                stack[top, 0] = lo
+                stack[top, 1] = split
+                stack[top + 1, 0] = split
+                stack[top + 1, 1] = hi
+                top += 2
+        if offer:
+            # rows short of k neighbours (in a leaf of <= k rows) get random ones
+            k = nd.shape[1]
+            cand = np.empty(4 * k, dtype=np.int64)
+            for p in range(n):
+                if ni[p, k - 1] < 0:
+                    for c in range(cand.size):
+                        cand[c] = np.random.randint(n)  # noqa: NPY002
+                    _update_row(D, buf, nd, ni, mark, p, cand, cand.size)
+        return order
+
+    @njit(cache=True, nogil=True)
+    def _explore(D, width, nd, ni, max_iter, delta):  # pragma: no cover - compiled
+        # Neighbour exploration: each round offers every row its neighbours' neighbours and
+        # its reverse neighbours (capped at k), rows updated in place.  Stops when fewer
+        # than delta * n * k entries changed in a round.  Returns the rounds run.
+        n, k = nd.shape
+        buf = np.zeros(width)
+        mark = np.full(n, -1, dtype=np.int64)
+        rev = np.empty((n, k), dtype=np.int64)
+        n_rev = np.zeros(n, dtype=np.int64)
+        cand = np.empty(k * k + k, dtype=np.int64)
+        rounds = 0
+        for _it in range(max_iter):
+            rounds += 1
+            n_rev[:] = 0
+            for p in range(n):
+                for t in range(k):
+                    q = ni[p, t]
+                    if q >= 0 and n_rev[q] < k:
+                        rev[q, n_rev[q]] = p
+                        n_rev[q] += 1
+            changed = 0
+            for p in range(n):
+                c = 0
+                for t in range(k):
+                    j = ni[p, t]
+                    if j < 0:
+                        continue
+                    for u in range(k):
+                        q = ni[j, u]
+                        if q >= 0:
+                            cand[c] = q
+                            c += 1
+                for t in range(n_rev[p]):
+                    cand[c] = rev[p, t]
+                    c += 1
+                changed += _update_row(D, buf, nd, ni, mark, p, cand, c)
+            if changed <= delta * n * k:
+                break
+        return rounds
+
+
+def forest_knn(
+    X,
+    n_neighbors: int,
+    *,
+    n_trees: int | None = None,
+    leaf_size: int | None = None,
+    max_iter: int | None = None,
+    delta: float = 0.001,
+    random_state=None,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Approximate ``n_neighbors`` nearest other rows of every row of ``X``.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n_samples, n_features) or CSR matrix
+        Finite float64 values (validated by the caller; see ``check_graph_input``).
+    n_neighbors : int
+        k, 1 <= k < n_samples.
+    n_trees : int or None, default=None
+        Random-projection trees of the initial candidates; ``None``: 8 for dense rows, 4
+        for sparse ones.
+    leaf_size : int or None, default=None
+        Largest leaf; ``None``: ``max(2 k, 16)``.
+    max_iter : int or None, default=None
+        Rounds of neighbour exploration at most; ``None``: 4 for dense rows, 8 for sparse
+        ones.
+    delta : float, default=0.001
+        Stop early when fewer than ``delta * n_samples * k`` list entries changed in a
+        round.
+    random_state : int, RandomState instance or None, default=None
+
+    Returns
+    -------
+    ind : ndarray of int64, shape (n_samples, k)
+        Neighbours of each row, nearest first, never the row itself (duplicate rows can be
+        each other's neighbours at distance 0).
+    d2 : ndarray of float64, shape (n_samples, k)
+        Their squared Euclidean distances, ascending per row.
+    n_rounds : int
+        Exploration rounds run.
+    """
+    if not HAVE_NUMBA:  # pragma: no cover - depends on the installed extras
+        raise ImportError("the forest search needs numba: pip install 'npml[fast]'.")
+    sparse = sp.issparse(X)
+    n = X.shape[0]
+    k = check_int_arg(n_neighbors, "n_neighbors", low=1)
+    if k >= n:
+        raise ValueError(f"n_neighbors must be below the number of rows ({n}); got {k}.")
+    if n_trees is None:
+        n_trees = 4 if sparse else 8
+    n_trees = check_int_arg(n_trees, "n_trees", low=0)
+    if leaf_size is None:
+        leaf_size = max(2 * k, 16)
+    leaf_size = check_int_arg(leaf_size, "leaf_size", low=2)
+    if max_iter is None:
+        max_iter = 8 if sparse else 4
+    max_iter = check_int_arg(max_iter, "max_iter", low=0)
+    delta = check_scalar_arg(delta, "delta", low=0.0)
+    rng = check_random_state(random_state)
+    seeds = rng.randint(np.iinfo(np.int32).max, size=2)
+    if sparse:
+        Xc = sp.csr_matrix(X, dtype=np.float64)
+        Xc.sum_duplicates()
+        width = Xc.shape[1]
+
+        def rows(M):
+            sq = np.asarray(M.multiply(M).sum(1), dtype=np.float64).ravel()
+            return (M.indptr.astype(np.int64), M.indices.astype(np.int64), M.data, sq)
+
+        D = rows(Xc)
+    else:
+        D = np.ascontiguousarray(X, dtype=np.float64)
+        width = D.shape[1]
+    # Work in the order of one random-projection tree's leaves: rows that are near in space
+    # are then near in memory, and the row reads hit the cache.
+    nd = np.full((n, k), np.inf)
+    ni = np.full((n, k), -1, dtype=np.int64)
+    perm = _forest(D, n, width, nd, ni, 1, leaf_size, seeds[0], False)
+    D = rows(Xc[perm]) if sparse else D[perm]
+    _forest(D, n, width, nd, ni, n_trees, leaf_size, seeds[1])
+    rounds = _explore(D, width, nd, ni, max_iter, delta)
+    inv = np.empty(n, dtype=np.int64)
+    inv[perm] = np.arange(n)
+    return perm[ni[inv]], nd[inv], int(rounds)
