@@ -106,3 +106,22 @@ def test_bad_arguments_are_named(kwargs, match):
     X = np.random.RandomState(0).normal(size=(50, 3))
     with pytest.raises(ValueError, match=match):
         forest_knn(X, **kwargs)
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_incremental_exploration_stops_at_a_fixed_point_of_neighbours_neighbours(sparse):
+    # The exploration skips paths p -> j -> q of two edges that were both there a round
+    # earlier.  If that skipping were wrong, a run stopped by "nothing changed" could
+    # leave a neighbour's neighbour closer than a row's k-th neighbour: check none is.
+    kind = "text" if sparse else "blobs"
+    X, _, _ = make_propagation_workload(kind, 800, random_state=4)
+    k = 6
+    ind, d2, rounds = forest_knn(
+        X, k, n_trees=1, leaf_size=8, max_iter=200, delta=0.0, random_state=1
+    )
+    assert rounds < 200  # it converged
+    D = X.toarray() if sparse else X
+    _, full = _brute(D, k)
+    for p in range(len(D)):
+        nn2 = np.setdiff1d(ind[ind[p]].ravel(), np.append(ind[p], p))
+        assert nn2.size == 0 or full[p, nn2].min() >= d2[p, -1] - 1e-12
