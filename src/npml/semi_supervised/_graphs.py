@@ -4,9 +4,11 @@
   Exact neighbours come from scipy's ``cKDTree`` (up to 16 features), scikit-learn's
   ``NearestNeighbors`` (blocked BLAS brute force in higher dimensions) or, for sparse rows,
   a compiled inverted-index scan (numba; without it scikit-learn's sparse brute force);
-  approximate ones, for 10^5-10^6 points, from NN-descent (``pynndescent``, extra ``fast``).
-  ``algorithm="auto"`` picks NN-descent where it was measured faster (see
-  :data:`NN_DESCENT_MIN_SAMPLES` and :data:`SPARSE_EXACT_MAX_COST`).
+  approximate ones, for 10^5-10^6 points, from NN-descent (``pynndescent``, extra ``fast``)
+  or npml's compiled random-projection forest (:mod:`._knn_forest`, numba).
+  ``algorithm="auto"`` picks NN-descent for large dense data and the forest for large
+  sparse data, where each was measured faster (see :data:`NN_DESCENT_MIN_SAMPLES` and
+  :data:`SPARSE_EXACT_MAX_COST`).
 * ``epsilon_graph``: all pairs closer than ``radius``.
 * ``rbf_graph``: the dense Gaussian affinity (8 n^2 bytes: for small data only).
 * ``affinity_matrix``: the ``kernel="knn" | "rbf" | callable`` switch shared by the
@@ -70,12 +72,12 @@ NN_DESCENT_MIN_FEATURES = 6
 #: rows.
 NN_DESCENT_MIN_SAMPLES_SPARSE = 10_000
 #: With numba, sparse input is searched exactly (inverted index, :func:`sparse_exact_cost`
-#: multiply-adds per row) up to this cost per row and by NN-descent above.  Measured on the
-#: tf-idf workload (2000 words, 36 per row; one core): the exact search cost about 1.6 ns
-#: per multiply-add (2.4 s at 2e4 rows, cost 8.7e4; 20.7 s at 5e4 rows, cost 2.2e5) and
-#: NN-descent about 0.3 ms per row (5.8 s at 2e4 rows, 35 s at 1e5, finding 63% of the
-#: exact edges): equal near a cost of 2e5 per row.
-SPARSE_EXACT_MAX_COST = 2e5
+#: multiply-adds per row) up to this cost per row and by the random-projection forest
+#: above.  Measured on the tf-idf workload (2000 words, about 36 per row; one core, CPU
+#: medians of 3): exact 0.19 / 1.04 / 2.77 / 12.8 s at 5k / 10k / 20k / 40k rows (cost
+#: 2.2e4 / 4.4e4 / 8.7e4 / 1.7e5), the forest 0.25 / 0.69 / 1.36 / 3.87 s with as many
+#: neighbours of the row's class (99.6-99.8%): equal near a cost of 3e4 per row.
+SPARSE_EXACT_MAX_COST = 3e4
 #: Largest magnitude accepted in X: squared distances of larger entries overflow float64.
 _MAX_ABS = 1e150
 
