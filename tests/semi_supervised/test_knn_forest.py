@@ -125,3 +125,18 @@ def test_incremental_exploration_stops_at_a_fixed_point_of_neighbours_neighbours
     for p in range(len(D)):
         nn2 = np.setdiff1d(ind[ind[p]].ravel(), np.append(ind[p], p))
         assert nn2.size == 0 or full[p, nn2].min() >= d2[p, -1] - 1e-12
+
+
+def test_sparse_defaults_hold_on_a_wider_vocabulary_than_they_were_tuned_on():
+    # 10,000 words and 20 topics (the defaults were chosen on 2,000 words and 10 topics):
+    # neighbour distances are nearly uniform there, and a forest of 4 trees of 20 rows put
+    # 89-90% of neighbours in the row's class against 94.5% for the exact graph.
+    from npml.semi_supervised._graphs import _sparse_exact_knn
+    from npml.semi_supervised._workloads import _text
+
+    X, y = _text(4000, np.random.RandomState(7), n_topics=20, vocab=10_000)
+    ind, _ = _sparse_exact_knn(X, 11, 1)
+    exact = np.mean(y[ind[:, 1:]] == y[:, None])
+    for seed in range(2):
+        found, _, _ = forest_knn(X, 10, random_state=seed)
+        assert np.mean(y[found] == y[:, None]) > exact - 0.01

@@ -74,10 +74,11 @@ NN_DESCENT_MIN_SAMPLES_SPARSE = 10_000
 #: With numba, sparse input is searched exactly (inverted index, :func:`sparse_exact_cost`
 #: multiply-adds per row) up to this cost per row and by the random-projection forest
 #: above.  Measured on the tf-idf workload (2000 words, about 36 per row; one core, CPU
-#: medians of 3): exact 0.19 / 1.04 / 2.77 / 12.8 s at 5k / 10k / 20k / 40k rows (cost
-#: 2.2e4 / 4.4e4 / 8.7e4 / 1.7e5), the forest 0.25 / 0.69 / 1.36 / 3.87 s with as many
-#: neighbours of the row's class (99.6-99.8%): equal near a cost of 3e4 per row.
-SPARSE_EXACT_MAX_COST = 3e4
+#: medians of 3, the machine shared with other jobs): exact 0.25 / 0.65 / 2.53 / 12.1 s at
+#: 5k / 10k / 20k / 40k rows (cost 2.2e4 / 4.4e4 / 8.7e4 / 1.7e5), the forest with its
+#: sparse defaults 0.52 / 0.92 / 2.14 / 5.90 s with as many neighbours of the row's class
+#: (99.7-99.9%): equal near a cost of 7e4 per row.
+SPARSE_EXACT_MAX_COST = 7e4
 #: Largest magnitude accepted in X: squared distances of larger entries overflow float64.
 _MAX_ABS = 1e150
 

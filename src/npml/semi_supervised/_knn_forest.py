@@ -381,14 +381,19 @@ def forest_knn(
     n_neighbors : int
         k, 1 <= k < n_samples.
     n_trees : int or None, default=None
-        Random-projection trees of the initial candidates; ``None``: 8 for dense rows, 4
+        Random-projection trees of the initial candidates; ``None``: 8 for dense rows, 16
         for sparse ones.
     leaf_size : int or None, default=None
-        Largest leaf; ``None``: ``max(2 k, 16)``.
+        Largest leaf; ``None``: ``max(2 k, 16)`` for dense rows, ``max(4 k, 32)`` for
+        sparse ones.  Sparse rows need the larger forest: on tf-idf rows of a 10,000-word
+        vocabulary and 20 topics (5·10^4 rows, a workload the defaults were not tuned on)
+        4 trees of 20 rows put 94% of neighbours in the row's class against 99.5% for the
+        exact graph, and label propagation on that graph reached 0.949 accuracy against
+        0.9997; 16 trees of 40 rows reached 0.9992 in 10.6 s, where NN-descent took 18.6 s.
     max_iter : int, default=4
-        Rounds of neighbour exploration at most.  On 10^5 tf-idf rows 4 rounds found 99.8%
-        of neighbours in the row's class (the exact graph: 99.9%) in about half the time of
-        8 (99.85%).
+        Rounds of neighbour exploration at most.  On 10^5 tf-idf rows (2000 words) 4 rounds
+        found 99.8% of neighbours in the row's class (the exact graph: 99.9%) in about half
+        the time of 8 (99.85%).
     delta : float, default=0.001
         Stop early when fewer than ``delta * n_samples * k`` list entries changed in a
         round.
@@ -412,10 +417,10 @@ def forest_knn(
     if k >= n:
         raise ValueError(f"n_neighbors must be below the number of rows ({n}); got {k}.")
     if n_trees is None:
-        n_trees = 4 if sparse else 8
+        n_trees = 16 if sparse else 8
     n_trees = check_int_arg(n_trees, "n_trees", low=0)
     if leaf_size is None:
-        leaf_size = max(2 * k, 16)
+        leaf_size = max(4 * k, 32) if sparse else max(2 * k, 16)
     leaf_size = check_int_arg(leaf_size, "leaf_size", low=2)
     max_iter = check_int_arg(max_iter, "max_iter", low=0)
     delta = check_scalar_arg(delta, "delta", low=0.0)
