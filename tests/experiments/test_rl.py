@@ -205,3 +205,43 @@ def test_pg_gym_verdict_against_peers_is_chosen_by_the_numbers():
         peers,
     )
     assert none.endswith("npml behind")
+
+
+def test_pg_gym_shows_the_tracking_task_with_its_oracle(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+    run = {
+        "task": "wam-track",
+        "method": "mc",
+        "seed": 0,
+        "budget": 12_000,
+        "steps": [4000, 8000, 12000],
+        "mean_return": [-90.0, -40.0, -7.0],
+        "solved_at": -8.0,
+    }
+    (tmp_path / "rl_learning_wam_track.json").write_text(
+        json.dumps(
+            {
+                "command": "python bench/bench_rl.py --tasks wam-track",
+                "date": "2026-01-03",
+                "machine": "x",
+                "runs": {"wam-track/mc/0": run},
+            }
+        )
+    )
+    m, result = _run("pg-gym")
+    ref = m["wam_track_reference"]
+    assert ref["pd"] > -8 and ref["zero"] < -40 and ref["in_class"] > -8
+    row = result.tables[0].rows[0]
+    assert row[:2] == ["wam-track", "mc"] and row[6] == "12,000 (1/1 seeds)"
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-track: npml's"))
+    assert judged.agrees is True  # the median final return (-46) beats zero torque (-49)
+    assert result.tables[1].columns[2:] == ["wam-track (to -8)"]
+    run["mean_return"] = [-90.0, -80.0, -70.0]  # worse than holding still: said so
+    (tmp_path / "rl_learning_wam_track.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": {"a": run}})
+    )
+    m, result = _run("pg-gym")
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-track: npml's"))
+    assert judged.agrees is False

@@ -8,8 +8,10 @@ import npml.envs  # noqa: F401
 from npml.rl.tasks import (
     TASKS,
     ReachFeatures,
+    TrackingPolicy,
     make_learner,
     wam_reach_reference,
+    wam_track_reference,
 )
 from npml.sim import KinematicModel, wam_spec
 
@@ -54,3 +56,94 @@ def test_wam_reach_learner_runs_and_records_its_curve():
     assert lr.history_["steps"] == [3000]
     assert np.isfinite(lr.history_["mean_return"][0])
     assert lr.policy_.gain.shape == (7, 8)
+
+
+def _track_observations(n_seeds=3):
+    env = gym.make("npml/WAMTrack-v0")
+    rng = np.random.default_rng(1)
+    obs = []
+    for seed in range(n_seeds):
+        o, _ = env.reset(seed=seed)
+        for _ in range(25):  # off the home posture, moving
+            o, *_ = env.step(rng.uniform(-0.3, 0.3, 7))
+        obs.append(o)
+    return np.array(obs), env.unwrapped.sim.torque_limits
+
+
+def test_tracking_policy_is_the_jacobian_transpose_law_with_feed_forward():
+    S, lim = _track_observations()
+    rng = np.random.default_rng(2)
+    k, f = rng.normal(size=3), rng.normal(size=3)
+    pol = TrackingPolicy(k, f, std=0.02, scale=1000.0, velocity_scale=100.0, damping=5.0)
+    mu = pol.mean(S)
+    assert mu.shape == (3, 7)
+    km = KinematicModel(wam_spec().compile())
+    for s, m in zip(S, mu, strict=True):
+        q, qd, e, v = s[:7], s[7:14], s[17:20] - s[14:17], s[20:23]
+        # oracle: the Jacobian by central differences of forward kinematics
+        J = np.empty((3, 7))
+        for j in range(7):
+            d = np.zeros(7)
+            d[j] = 1e-6
+            J[:, j] = (km.forward_kinematics(q + d) - km.forward_kinematics(q - d)) / 2e-6
+        tau = J.T @ (1000.0 * k * e + 100.0 * f * v) - 5.0 * qd
+        np.testing.assert_allclose(m, tau / lim, rtol=1e-5, atol=1e-8)
+    # the mean Jacobian and the score against finite differences in theta
+    theta = pol.theta
+    A = pol.sample(S, rng)
+    cols_mu, cols_lp = [], []
+    for k in range(theta.size):
+        d = np.zeros_like(theta)
+        d[k] = 1e-6
+        hi, lo = pol.with_theta(theta + d), pol.with_theta(theta - d)
+        cols_mu.append((hi.mean(S) - lo.mean(S)) / 2e-6)
+        cols_lp.append((hi.log_prob(S, A) - lo.log_prob(S, A)) / 2e-6)
+    np.testing.assert_allclose(pol.mean_jacobian(S), np.stack(cols_mu, -1), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        pol.log_prob_gradient(S, A), np.stack(cols_lp, -1), rtol=1e-4, atol=1e-3
+    )
+
+
+def test_tracking_policy_refuses_bad_input():
+    with pytest.raises(ValueError, match=r"^k must"):
+        TrackingPolicy(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"^f contains"):
+        TrackingPolicy(f=np.full(3, np.nan))
+    with pytest.raises(ValueError, match="scale"):
+        TrackingPolicy(scale=0.0)
+    with pytest.raises(ValueError, match="velocity_scale"):
+        TrackingPolicy(velocity_scale=-1.0)
+    with pytest.raises(ValueError, match="damping"):
+        TrackingPolicy(damping=-1.0)
+    with pytest.raises(ValueError, match=r"^std must"):
+        TrackingPolicy(std=0.0)
+    pol = TrackingPolicy()
+    with pytest.raises(ValueError, match="23-dimensional"):
+        pol.mean(np.zeros((2, 20)))
+    with pytest.raises(ValueError, match="S"):
+        pol.mean(np.full((1, 23), np.inf))
+    with pytest.raises(ValueError, match="theta"):
+        pol.theta = np.zeros(5)
+    bad = ({"n_episodes": 0}, {"kp": -1.0}, {"kd": np.nan}, {"in_class_k": "x"})
+    for kw in bad:
+        (name,) = kw
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            wam_track_reference(**kw)
+
+
+def test_wam_track_oracle_pd_beats_holding_still():
+    ref = wam_track_reference(3)
+    assert ref["pd"] > 1.5 * TASKS["wam-track"].solved_at  # the threshold is reachable
+    assert ref["in_class"] > TASKS["wam-track"].solved_at  # ... by the learner's class
+    assert ref["pd"] > ref["zero"] + 20
+    assert ref["pd_mean_distance"] < 0.005
+
+
+def test_wam_track_learner_improves_over_a_short_budget():
+    lr = make_learner("wam-track", "mc", seed=0)
+    lr.learn(40_000)  # 10 iterations of 5 episodes of 800 steps
+    r = np.asarray(lr.history_["mean_return"])
+    assert lr.history_["steps"][-1] == 40_000
+    # the stiffness learned is attractive, and the return improves
+    assert np.all(lr.policy_.k > 0)
+    assert r[-3:].mean() > r[:3].mean() + 15

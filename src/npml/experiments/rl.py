@@ -1263,8 +1263,9 @@ def _thresholds(task: str) -> tuple[float, ...]:
     "stable-baselines3 PPO, SAC and DQN",
     reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
     "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
-    "MountainCarContinuous, CartPole and the simulated WAM's reaching task, and environment "
-    "steps to reach -200 / 90 / 475 / -10, from bench/bench_rl.py and bench/bench_rl_peers.py "
+    "MountainCarContinuous, CartPole and the simulated WAM's reaching and tracking tasks, "
+    "and environment steps to reach -200 / 90 / 475 / -10 / -8, from bench/bench_rl.py and "
+    "bench/bench_rl_peers.py "
     "(too long for the page's budget), beside rl-baselines3-zoo's published numbers.",
 )
 def pg_gym(ctx: Context) -> dict:
@@ -1342,6 +1343,12 @@ def pg_gym(ctx: Context) -> dict:
         from ..rl.tasks import wam_reach_reference
 
         out["wam_reference"] = wam_reach_reference(10)
+    if any(t == "wam-track" for t, _ in curves):
+        # the tracking task's oracle: a hand-tuned Jacobian-transpose PD controller with
+        # feed-forward, and zero torque (deterministic, 10 seeded episodes, about 3 s)
+        from ..rl.tasks import wam_track_reference
+
+        out["wam_track_reference"] = wam_track_reference(10)
     if any(t == "pendulum-swingup" for t, _ in curves):
         # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
         out["swingup_optimum"] = _swingup_optimum(*((101, 81, 9) if ctx.quick else (151, 121, 11)))
@@ -1436,6 +1443,14 @@ _REFERENCE = {
     "cartpole": "rl-baselines3-zoo: PPO 500 after 100k steps, DQN 500 after 50k",
     "wam-reach": "no published number (npml's simulated WAM); oracle: a hand-tuned "
     "Jacobian-transpose PD controller",
+    "wam-track": "no published number (npml's simulated WAM); oracle: a hand-tuned "
+    "Jacobian-transpose PD controller with feed-forward",
+}
+
+#: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
+_WAM_ORACLES = {
+    "wam-reach": ("wam_reference", "PD oracle"),
+    "wam-track": ("wam_track_reference", "PD + feed-forward oracle"),
 }
 
 
@@ -1601,9 +1616,10 @@ def _(m: dict, ctx: Context) -> Result:
                 ]
             )
         ax.axhline(TASKS[task].solved_at, color="k", ls=":", lw=0.8, label="threshold")
-        if task == "wam-reach" and "wam_reference" in m:
-            ax.axhline(m["wam_reference"]["pd"], color="g", ls=":", lw=0.8, label="PD oracle")
-            ax.axhline(m["wam_reference"]["zero"], color="r", ls=":", lw=0.8, label="zero torque")
+        oracle_key, oracle_label = _WAM_ORACLES.get(task, (None, ""))
+        if oracle_key in m:
+            ax.axhline(m[oracle_key]["pd"], color="g", ls=":", lw=0.8, label=oracle_label)
+            ax.axhline(m[oracle_key]["zero"], color="r", ls=":", lw=0.8, label="zero torque")
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("environment steps")
         ax.set_ylabel("return (median, quartiles)")
@@ -1745,6 +1761,28 @@ def _(m: dict, ctx: Context) -> Result:
                 "the task can be solved by a policy in the learner's class).",
             )
         )
+    if "wam_track_reference" in m:
+        ref = m["wam_track_reference"]
+        ours = [r for r in rows if r[0] == "wam-track" and r[2].startswith("npml")]
+        best = max((r[7] for r in ours), default=float("nan"))
+        comps.append(
+            Comparison.judged(
+                "wam-track: npml's best learner against zero torque (the arm holding still "
+                "while the reference moves on)",
+                f"oracle: Jacobian-transpose PD + feed-forward {ref['pd']:.1f} (mean tracking "
+                f"distance {1000 * ref['pd_mean_distance']:.1f} mm over each episode's second "
+                f"half), zero torque {ref['zero']:.1f}; a policy in the learner's class "
+                f"(TrackingPolicy, stiffness 2000 N/m, no exploration) {ref['in_class']:.1f}",
+                f"npml {best:.1f} (median final training return)",
+                best > ref["zero"],
+                if_agrees="The learner improves on holding still, though its training "
+                "returns (with exploration noise) stay well below the PD + feed-forward "
+                "controller's.",
+                if_differs="The learner does not beat holding still within the budget: its "
+                "exploration noise costs more than its learned torques gain (the in-class "
+                "return shows the task can be solved by a policy in the learner's class).",
+            )
+        )
     # steps to reach each threshold, one row per method, tasks side by side
     cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
     methods: dict = {}
@@ -1781,8 +1819,10 @@ def _(m: dict, ctx: Context) -> Result:
                 rows,
                 note="Thresholds: -200 on Pendulum swing-up (from hanging down), 90 on "
                 "MountainCarContinuous, 475 on CartPole, -10 on WAMReach (twice the return of "
-                "the hand-tuned PD controller). npml: mean return of each iteration's training "
-                "episodes; stable-baselines3: running mean of 10 training episodes, with SB3's "
+                "the hand-tuned PD controller), -8 on WAMTrack (twice the return of the "
+                "hand-tuned PD + feed-forward controller). npml: mean return of each "
+                "iteration's training episodes; stable-baselines3: running mean of 10 training "
+                "episodes, with SB3's "
                 "default or rl-baselines3-zoo's tuned hyperparameters as labelled. A task with "
                 "no peer row had no peer run in bench/results.",
             ),

@@ -14,7 +14,11 @@ down, solved at -200), ``"mountaincar"`` (``MountainCarContinuous-v0``, solved a
 ``"cartpole"`` (``CartPole-v1``, discrete actions, solved at 475), ``"wam-reach"``
 (``npml/WAMReach-v0``, the simulated Barrett WAM bringing its flange to a random target with
 joint torques; "solved" at -10, twice the return of a hand-tuned Jacobian-transpose PD
-controller, :func:`wam_reach_reference`), ``"lq"`` (``npml/LinearQuadratic-v0``, the oracle).
+controller, :func:`wam_reach_reference`), ``"wam-track"`` (``npml/WAMTrack-v0``, the WAM's
+flange following a moving figure eight; a :class:`TrackingPolicy`, the task-space
+Jacobian-transpose impedance with feed-forward; "solved" at -8, twice the return of a
+hand-tuned Jacobian-transpose PD + feed-forward controller, :func:`wam_track_reference`),
+``"lq"`` (``npml/LinearQuadratic-v0``, the oracle).
 """
 
 from __future__ import annotations
@@ -24,8 +28,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
 from ._learner import PolicyGradientLearner
-from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy
+from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy, _GaussianPolicy
 from ._policy_gradient import GPPolicyGradient
 
 __all__ = [
@@ -33,9 +38,11 @@ __all__ = [
     "TASKS",
     "ReachFeatures",
     "TaskSetup",
+    "TrackingPolicy",
     "first_step_reaching",
     "make_learner",
     "wam_reach_reference",
+    "wam_track_reference",
 ]
 
 
@@ -71,6 +78,8 @@ class TaskSetup:
             # is mostly noise at this batch size)
             f = ReachFeatures()
             return LinearGaussianPolicy(np.zeros((7, f.n_features)), std=0.02, features=f)
+        if self.env_id == "npml/WAMTrack-v0":
+            return TrackingPolicy()
         if self.env_id == "npml/LinearQuadratic-v0":
             return LinearGaussianPolicy(np.array([[-0.2, -0.2]]), std=0.3)
         raise ValueError(f"no policy set-up for {self.env_id!r}")
@@ -125,6 +134,117 @@ class ReachFeatures:
         return f"ReachFeatures(scale={self.scale:g})"
 
 
+class TrackingPolicy(_GaussianPolicy):
+    """Gaussian policy of ``npml/WAMTrack-v0``: a learned task-space Jacobian-transpose law.
+
+    ``a = diag(1 / tau_max) (J(q)^T (scale K e + velocity_scale F v_ref) - damping qd)
+    + std * noise``, where ``e`` is the reference minus the flange position (m), ``v_ref``
+    the reference's velocity (m/s; the feed-forward), ``qd`` the joint velocities, ``J(q)``
+    the flange's position Jacobian at the observed joint angles and ``tau_max`` the WAM's
+    torque limits.  The learned parameters are the diagonal task-space gains
+    ``K = diag(k)`` and ``F = diag(f)``, ``theta = [k, f]`` (6 entries); ``k = c (1, 1, 1)``
+    is the Jacobian-transpose PD controller of stiffness ``c scale`` N/m.  The joint damping
+    is fixed, not learned.
+
+    Why this class, measured on this task (800-step episodes of a gravity-compensated
+    7-joint arm that nothing damps): a linear policy ``W phi(s)`` on the features
+    ``J^T e``, ``J^T v_ref`` and a bias (as :class:`ReachFeatures` does for reaching), 7 x 15
+    gains all at +-0.002 (one Adam step) returned -600 against -49 for zero torque (the
+    bias column alone -174): constant torques and mixed joint terms drive the arm's
+    4-dimensional null space.  Full 3 x 3 task-space gains without damping went to -500
+    after one step of any learning rate tried (an off-diagonal or negative stiffness of
+    10 N/m makes the undamped arm unstable); with damping 5 they learned, but one seed of
+    three still diverged at learning rate 0.01.  Diagonal gains on a damped arm keep the
+    law a passive impedance for every positive ``k``.
+
+    Parameters
+    ----------
+    k : array-like of shape (3,) or None, default=None
+        Stiffness gains along x, y, z (zeros if None).
+    f : array-like of shape (3,) or None, default=None
+        Feed-forward gains along x, y, z (zeros if None).
+    std : float or array-like of shape (7,), default=0.02
+        Exploration std in normalised torque units (2% of the torque limits).
+    scale : float, default=1000.0
+        Stiffness (N/m) a unit entry of ``k`` stands for.
+    velocity_scale : float, default=100.0
+        Gain (N s/m) a unit entry of ``f`` stands for.
+    damping : float, default=5.0
+        Fixed joint damping (N m s/rad), the ``kd`` of the hand-tuned oracle's range.
+    """
+
+    n_actions = 7
+    n_states = 23
+
+    def __init__(
+        self,
+        k=None,
+        f=None,
+        *,
+        std=0.02,
+        scale: float = 1000.0,
+        velocity_scale: float = 100.0,
+        damping: float = 5.0,
+    ):
+        self.k = np.zeros(3) if k is None else check_array_arg(k, "k", shape=(3,)).copy()
+        self.f = np.zeros(3) if f is None else check_array_arg(f, "f", shape=(3,)).copy()
+        self.scale = check_scalar_arg(scale, "scale", low=0.0, include_low=False)
+        self.velocity_scale = check_scalar_arg(
+            velocity_scale, "velocity_scale", low=0.0, include_low=False
+        )
+        self.damping = check_scalar_arg(damping, "damping", low=0.0)
+        self.std = std
+
+    def __repr__(self) -> str:
+        return (
+            f"TrackingPolicy(k={np.round(self.k, 4).tolist()}, f={np.round(self.f, 4).tolist()}, "
+            f"std={np.round(self._std, 4).tolist()}, scale={self.scale:g}, "
+            f"velocity_scale={self.velocity_scale:g}, damping={self.damping:g})"
+        )
+
+    @property
+    def theta(self) -> np.ndarray:
+        return np.concatenate([self.k, self.f])
+
+    @theta.setter
+    def theta(self, value) -> None:
+        t = check_array_arg(value, "theta", shape=(6,))
+        self.k, self.f = t[:3].copy(), t[3:].copy()
+
+    def _check_S(self, S) -> np.ndarray:
+        S = np.atleast_2d(check_array_arg(S, "S", ndim=(1, 2)))
+        if S.shape[1] != 23:
+            raise ValueError(
+                "S must hold 23-dimensional WAMTrack observations (q, qd, flange, reference, "
+                f"reference velocity); got shape {S.shape}."
+            )
+        return S
+
+    def _terms(self, S):
+        """Per (checked) state: ``diag(1/tau_max) J^T`` (n, 7, 3), the scaled error and
+        feed-forward (n, 3) each, and ``1 / tau_max`` (7,)."""
+        km = _wam_kinematics()
+        inv = 1.0 / km.model.actuator_ctrlrange[:, 1]
+        JT = np.empty((S.shape[0], 7, 3))
+        for i in range(S.shape[0]):
+            JT[i] = km._jacobian(S[i, :7]).T * inv[:, None]
+        E = (S[:, 17:20] - S[:, 14:17]) * self.scale
+        V = S[:, 20:23] * self.velocity_scale
+        return JT, E, V, inv
+
+    def mean(self, S) -> np.ndarray:
+        """Mean action of each state, shape (n, 7)."""
+        S = self._check_S(S)
+        JT, E, V, inv = self._terms(S)
+        mu = np.einsum("njm,nm->nj", JT, E * self.k + V * self.f)
+        return mu - self.damping * S[:, 7:14] * inv
+
+    def mean_jacobian(self, S) -> np.ndarray:
+        """``d mu(s) / d theta``, shape (n, 7, 6)."""
+        JT, E, V, _ = self._terms(self._check_S(S))
+        return np.concatenate([JT * E[:, None, :], JT * V[:, None, :]], axis=2)
+
+
 def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 5.0) -> dict:
     """Returns on ``npml/WAMReach-v0`` of two fixed controllers: the oracle of the WAM task.
 
@@ -166,6 +286,78 @@ def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 
     return {k: float(np.mean(v)) for k, v in out.items()}
 
 
+def wam_track_reference(
+    n_episodes: int = 10,
+    *,
+    kp: float = 2000.0,
+    kv: float = 40.0,
+    kd: float = 2.0,
+    in_class_k: float = 2.0,
+) -> dict:
+    """Returns on ``npml/WAMTrack-v0`` of two fixed controllers: the oracle of the task.
+
+    ``"pd"``: the Jacobian-transpose PD controller with feed-forward
+    ``tau = J^T (kp e + kv (v_ref - J qd)) - kd qd`` (``e``: reference minus flange,
+    ``v_ref``: the reference's velocity; ``kv v_ref`` is the feed-forward term, ``-kv J qd``
+    task-space damping); hand-tuned: of the gains tried (kp 1000-5000, kv 0-100, kd 2-5)
+    these gave the best mean return over 5 episodes (-3.9).  ``"zero"``: zero torque (the
+    gravity-compensated arm holds still while the reference moves on).  ``"in_class"``: the
+    mean action of a :class:`TrackingPolicy` with ``k = in_class_k (1, 1, 1)`` and its
+    default damping, a policy of the learner's class.  Episodes seeded
+    ``0 .. n_episodes - 1``.
+
+    Parameters
+    ----------
+    n_episodes : int, default=10
+    kp, kv, kd : float
+        Gains in N/m, N s/m and N m s/rad.
+    in_class_k : float, default=2.0
+        Stiffness gain of the in-class policy (2000 N/m at the default scale).
+
+    Returns
+    -------
+    dict
+        ``{"pd": mean return, "zero": mean return, "in_class": mean return,
+        "pd_mean_distance": mean tracking distance of the PD controller over the second half
+        of each episode (m)}``.
+    """
+    import gymnasium as gym
+
+    from .. import envs  # noqa: F401  (registers npml/WAMTrack-v0)
+
+    n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
+    kp = check_scalar_arg(kp, "kp", low=0.0)
+    kv = check_scalar_arg(kv, "kv", low=0.0)
+    kd = check_scalar_arg(kd, "kd", low=0.0)
+    policy = TrackingPolicy(np.full(3, check_scalar_arg(in_class_k, "in_class_k")))
+    env = gym.make("npml/WAMTrack-v0")
+    sim = env.unwrapped.sim
+    lim = sim.torque_limits
+    out: dict[str, list] = {"pd": [], "zero": [], "in_class": [], "pd_mean_distance": []}
+    for rule in ("pd", "zero", "in_class"):
+        for seed in range(n_episodes):
+            obs, _ = env.reset(seed=seed)
+            total, done, dist = 0.0, False, []
+            while not done:
+                if rule == "pd":
+                    J = sim.ee_jacobian()
+                    e, v, qd = obs[17:20] - obs[14:17], obs[20:23], obs[7:14]
+                    a = np.clip((J.T @ (kp * e + kv * (v - J @ qd)) - kd * qd) / lim, -1, 1)
+                elif rule == "in_class":
+                    a = np.clip(policy.mean(obs)[0], -1.0, 1.0)
+                else:
+                    a = np.zeros(7)
+                obs, r, term, trunc, info = env.step(a)
+                total += float(r)
+                dist.append(info["distance"])
+                done = term or trunc
+            out[rule].append(total)
+            if rule == "pd":
+                out["pd_mean_distance"].append(float(np.mean(dist[len(dist) // 2 :])))
+    env.close()
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
 TASKS: dict[str, TaskSetup] = {
     "pendulum-swingup": TaskSetup(
         "npml/PendulumSwingUp-v0", 40_000, -200.0, 10, learning_rate=0.02, discount=0.98
@@ -183,6 +375,17 @@ TASKS: dict[str, TaskSetup] = {
         -10.0,
         10,
         learning_rate=0.002,
+        discount=0.98,
+    ),
+    "wam-track": TaskSetup(
+        # learning rate: 0.02 kept every seed stable over 100k steps (5 of 5, two dipped to
+        # -340/-520 for a few iterations and recovered); 0.05 diverged on 2 of 5 (a negative
+        # stiffness the gradient never leaves); 5 episodes of 800 steps per iteration
+        "npml/WAMTrack-v0",
+        200_000,
+        -8.0,
+        5,
+        learning_rate=0.02,
         discount=0.98,
     ),
     "lq": TaskSetup(
