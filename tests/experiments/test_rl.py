@@ -215,7 +215,7 @@ def test_pg_gym_shows_the_tracking_task_with_its_oracle(tmp_path, monkeypatch):
         "task": "wam-track",
         "method": "mc",
         "seed": 0,
-        "budget": 12_000,
+        "budget": 200_000,  # the task's budget: no "12k steps" suffix
         "steps": [4000, 8000, 12000],
         "mean_return": [-90.0, -40.0, -7.0],
         "solved_at": -8.0,
