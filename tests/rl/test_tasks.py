@@ -10,6 +10,7 @@ from npml.rl.tasks import (
     ReachFeatures,
     TrackingPolicy,
     make_learner,
+    wam_ball_reference,
     wam_reach_reference,
     wam_track_reference,
 )
@@ -147,3 +148,81 @@ def test_wam_track_learner_improves_over_a_short_budget():
     # the stiffness learned is attractive, and the return improves
     assert np.all(lr.policy_.k > 0)
     assert r[-3:].mean() > r[:3].mean() + 15
+
+
+def _ball_observations(n_seeds=3):
+    env = gym.make("npml/WAMBallCircle-v0")
+    rng = np.random.default_rng(3)
+    obs = []
+    for seed in range(n_seeds):
+        o, _ = env.reset(seed=seed)
+        for _ in range(40):  # off the home posture, the ball swinging
+            o, *_ = env.step(rng.uniform(-0.3, 0.3, 7))
+        obs.append(o)
+    return np.array(obs), env.unwrapped.sim.torque_limits
+
+
+def test_ball_tracking_policy_acts_on_the_ball_error_through_the_flange_jacobian():
+    S, lim = _ball_observations()
+    assert S.shape == (3, 26)
+    rng = np.random.default_rng(4)
+    k, f = rng.normal(size=3), rng.normal(size=3)
+    pol = TrackingPolicy(k, f, scale=10.0, velocity_scale=10.0, damping=1.0, layout="ball")
+    assert pol.n_states == 26 and TrackingPolicy().n_states == 23
+    mu = pol.mean(S)
+    assert mu.shape == (3, 7)
+    km = KinematicModel(wam_spec().compile())
+    for s, m in zip(S, mu, strict=True):
+        q, qd, e, v = s[:7], s[7:14], s[20:23] - s[17:20], s[23:26]
+        assert np.linalg.norm(s[17:20] - s[14:17]) > 0.05  # the ball is not the flange
+        # oracle: the flange's Jacobian by central differences of forward kinematics
+        J = np.empty((3, 7))
+        for j in range(7):
+            d = np.zeros(7)
+            d[j] = 1e-6
+            J[:, j] = (km.forward_kinematics(q + d) - km.forward_kinematics(q - d)) / 2e-6
+        tau = J.T @ (10.0 * k * e + 10.0 * f * v) - 1.0 * qd
+        np.testing.assert_allclose(m, tau / lim, rtol=1e-5, atol=1e-8)
+    theta = pol.theta
+    cols = []
+    for i in range(theta.size):
+        d = np.zeros_like(theta)
+        d[i] = 1e-6
+        cols.append((pol.with_theta(theta + d).mean(S) - pol.with_theta(theta - d).mean(S)) / 2e-6)
+    np.testing.assert_allclose(pol.mean_jacobian(S), np.stack(cols, -1), rtol=1e-5, atol=1e-6)
+    assert pol.with_theta(theta).layout == "ball"
+
+
+def test_ball_tracking_policy_and_oracle_refuse_bad_input():
+    with pytest.raises(ValueError, match=r"^layout="):
+        TrackingPolicy(layout="bal")
+    with pytest.raises(ValueError, match=r"^layout="):
+        TrackingPolicy(layout=None)
+    pol = TrackingPolicy(layout="ball")
+    with pytest.raises(ValueError, match="26-dimensional WAMBallCircle"):
+        pol.mean(np.zeros((2, 23)))  # a WAMTrack observation
+    with pytest.raises(ValueError, match="23-dimensional WAMTrack"):
+        TrackingPolicy().mean(np.zeros((2, 26)))
+    bad = ({"n_episodes": 0}, {"kp": -1.0}, {"kv": -1.0}, {"kd": np.nan}, {"in_class_k": "x"})
+    for kw in bad:
+        (name,) = kw
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            wam_ball_reference(**kw)
+
+
+def test_wam_ball_oracle_pd_beats_holding_still():
+    ref = wam_ball_reference(1)  # deterministic: one seeded episode of each (about 5 s)
+    assert ref["pd"] > TASKS["wam-ball"].solved_at  # the threshold is reachable
+    assert ref["in_class"] > TASKS["wam-ball"].solved_at  # ... by the learner's class
+    assert ref["pd"] > ref["zero"] + 500
+    assert ref["pd_mean_distance"] < 0.1
+
+
+def test_wam_ball_learner_improves_over_a_short_budget():
+    lr = make_learner("wam-ball", "mc", seed=0)
+    assert lr.policy.layout == "ball" and lr.policy.n_states == 26
+    lr.learn(24_000)  # 2 iterations of 5 episodes of 2400 steps
+    r = np.asarray(lr.history_["mean_return"])
+    assert lr.history_["steps"] == [12_000, 24_000]
+    # from the sagging arm (k = 0: about -1700) towards the oracle's -118
+    assert r[-1] > r[0] + 500

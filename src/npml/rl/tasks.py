@@ -18,17 +18,22 @@ controller, :func:`wam_reach_reference`), ``"wam-track"`` (``npml/WAMTrack-v0``,
 flange following a moving figure eight; a :class:`TrackingPolicy`, the task-space
 Jacobian-transpose impedance with feed-forward; "solved" at -8, twice the return of a
 hand-tuned Jacobian-transpose PD + feed-forward controller, :func:`wam_track_reference`),
-``"lq"`` (``npml/LinearQuadratic-v0``, the oracle).
+``"wam-ball"`` (``npml/WAMBallCircle-v0``, the WAM moving a ball on a 20 cm string round a
+slow 20 cm circle; a :class:`TrackingPolicy` on the ball's error, ``layout="ball"``;
+"solved" at -240, twice the return of a hand-tuned Jacobian-transpose PD controller on the
+ball's error, :func:`wam_ball_reference`), ``"lq"`` (``npml/LinearQuadratic-v0``, the
+oracle).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import ClassVar
 
 import numpy as np
 
-from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
 from ._learner import PolicyGradientLearner
 from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy, _GaussianPolicy
 from ._policy_gradient import GPPolicyGradient
@@ -41,6 +46,7 @@ __all__ = [
     "TrackingPolicy",
     "first_step_reaching",
     "make_learner",
+    "wam_ball_reference",
     "wam_reach_reference",
     "wam_track_reference",
 ]
@@ -80,6 +86,11 @@ class TaskSetup:
             return LinearGaussianPolicy(np.zeros((7, f.n_features)), std=0.02, features=f)
         if self.env_id == "npml/WAMTrack-v0":
             return TrackingPolicy()
+        if self.env_id == "npml/WAMBallCircle-v0":
+            # the ball's error through the flange's Jacobian: the hand-tuned oracle wants
+            # ~20 N/m and 1 N m s/rad (stiffer laws pump the ball's swing), so a unit gain is
+            # 10 N/m, and the damping is the oracle's kd
+            return TrackingPolicy(layout="ball", scale=10.0, velocity_scale=10.0, damping=1.0)
         if self.env_id == "npml/LinearQuadratic-v0":
             return LinearGaussianPolicy(np.array([[-0.2, -0.2]]), std=0.3)
         raise ValueError(f"no policy set-up for {self.env_id!r}")
@@ -135,10 +146,12 @@ class ReachFeatures:
 
 
 class TrackingPolicy(_GaussianPolicy):
-    """Gaussian policy of ``npml/WAMTrack-v0``: a learned task-space Jacobian-transpose law.
+    """Gaussian policy of ``npml/WAMTrack-v0`` (and, with ``layout="ball"``, of
+    ``npml/WAMBallCircle-v0``): a learned task-space Jacobian-transpose law.
 
     ``a = diag(1 / tau_max) (J(q)^T (scale K e + velocity_scale F v_ref) - damping qd)
-    + std * noise``, where ``e`` is the reference minus the flange position (m), ``v_ref``
+    + std * noise``, where ``e`` is the reference minus the flange position (m; minus the
+    ball's with ``layout="ball"``), ``v_ref``
     the reference's velocity (m/s; the feed-forward), ``qd`` the joint velocities, ``J(q)``
     the flange's position Jacobian at the observed joint angles and ``tau_max`` the WAM's
     torque limits.  The learned parameters are the diagonal task-space gains
@@ -171,10 +184,21 @@ class TrackingPolicy(_GaussianPolicy):
         Gain (N s/m) a unit entry of ``f`` stands for.
     damping : float, default=5.0
         Fixed joint damping (N m s/rad), the ``kd`` of the hand-tuned oracle's range.
+    layout : {"track", "ball"}, default="track"
+        Which observation the policy reads.  ``"track"``: ``npml/WAMTrack-v0`` (23 entries;
+        the tracked point is the flange, slots 14:17, the reference 17:20 and its velocity
+        20:23).  ``"ball"``: ``npml/WAMBallCircle-v0`` (26 entries; the tracked point is the
+        ball, slots 17:20, the target 20:23 and its velocity 23:26), so that ``e`` is the
+        target minus the ball while ``J(q)`` stays the flange's Jacobian (the torques act on
+        the arm; the ball follows through the string).
     """
 
     n_actions = 7
-    n_states = 23
+    #: layout -> (tracked slice, target slice, target-velocity slice, n_states, env name)
+    _LAYOUTS: ClassVar[dict] = {
+        "track": (slice(14, 17), slice(17, 20), slice(20, 23), 23, "WAMTrack"),
+        "ball": (slice(17, 20), slice(20, 23), slice(23, 26), 26, "WAMBallCircle"),
+    }
 
     def __init__(
         self,
@@ -185,7 +209,9 @@ class TrackingPolicy(_GaussianPolicy):
         scale: float = 1000.0,
         velocity_scale: float = 100.0,
         damping: float = 5.0,
+        layout: str = "track",
     ):
+        self.layout = check_option(layout, "layout", self._LAYOUTS)
         self.k = np.zeros(3) if k is None else check_array_arg(k, "k", shape=(3,)).copy()
         self.f = np.zeros(3) if f is None else check_array_arg(f, "f", shape=(3,)).copy()
         self.scale = check_scalar_arg(scale, "scale", low=0.0, include_low=False)
@@ -199,8 +225,14 @@ class TrackingPolicy(_GaussianPolicy):
         return (
             f"TrackingPolicy(k={np.round(self.k, 4).tolist()}, f={np.round(self.f, 4).tolist()}, "
             f"std={np.round(self._std, 4).tolist()}, scale={self.scale:g}, "
-            f"velocity_scale={self.velocity_scale:g}, damping={self.damping:g})"
+            f"velocity_scale={self.velocity_scale:g}, damping={self.damping:g}, "
+            f"layout={self.layout!r})"
         )
+
+    @property
+    def n_states(self) -> int:
+        """Length of the observations the layout reads (23 or 26)."""
+        return self._LAYOUTS[self.layout][3]
 
     @property
     def theta(self) -> np.ndarray:
@@ -213,10 +245,12 @@ class TrackingPolicy(_GaussianPolicy):
 
     def _check_S(self, S) -> np.ndarray:
         S = np.atleast_2d(check_array_arg(S, "S", ndim=(1, 2)))
-        if S.shape[1] != 23:
+        n, name = self._LAYOUTS[self.layout][3:]
+        if S.shape[1] != n:
+            what = "ball, target" if self.layout == "ball" else "reference"
             raise ValueError(
-                "S must hold 23-dimensional WAMTrack observations (q, qd, flange, reference, "
-                f"reference velocity); got shape {S.shape}."
+                f"S must hold {n}-dimensional {name} observations (q, qd, flange, {what}, "
+                f"{what.split()[-1]} velocity); got shape {S.shape}."
             )
         return S
 
@@ -228,8 +262,9 @@ class TrackingPolicy(_GaussianPolicy):
         JT = np.empty((S.shape[0], 7, 3))
         for i in range(S.shape[0]):
             JT[i] = km._jacobian(S[i, :7]).T * inv[:, None]
-        E = (S[:, 17:20] - S[:, 14:17]) * self.scale
-        V = S[:, 20:23] * self.velocity_scale
+        tracked, target, velocity = self._LAYOUTS[self.layout][:3]
+        E = (S[:, target] - S[:, tracked]) * self.scale
+        V = S[:, velocity] * self.velocity_scale
         return JT, E, V, inv
 
     def mean(self, S) -> np.ndarray:
@@ -358,6 +393,100 @@ def wam_track_reference(
     return {k: float(np.mean(v)) for k, v in out.items()}
 
 
+def wam_ball_reference(
+    n_episodes: int = 10,
+    *,
+    kp: float = 20.0,
+    kp_z: float = 100.0,
+    kv: float = 0.0,
+    kd: float = 1.0,
+    in_class_k=(2.0, 2.0, 10.0),
+) -> dict:
+    """Returns on ``npml/WAMBallCircle-v0`` of fixed controllers: the oracle of the ball task.
+
+    ``"pd"``: the Jacobian-transpose PD controller with feed-forward on the ball's error
+    ``tau = J^T (K e + kv (v_ref - J qd)) - kd qd``, ``K = diag(kp, kp, kp_z)`` (``e``:
+    target minus ball, ``v_ref``: the target's velocity, ``J``: the flange's Jacobian).
+    Hand-tuned on seeds 0 and 1.  Isotropic stiffness first (kp = kp_z 5-200 N/m, kv 0-150
+    N s/m, kd 0.5-5 N m s/rad): the best was kp 20, kv 0, kd 1 (-181); kp 25 returned -236,
+    kp 50 -220 to -640 and kp 100 or more -450 to -600, the ball swinging up to 20 cm round
+    the flange (feedback on the ball through the arm pumps the string pendulum), while at
+    kp 20 the ball hung 5 cm low (the gravity compensation leaves out its weight, and
+    1 N / 20 N/m is 5 cm).  A stiffer vertical gain removes that sag without pumping the
+    swing: kp_z 50-200 with kp 15-40 gave the best, kp 20 and kp_z 100 (-114, 4 cm mean ball
+    distance; kp 25 fell off a cliff to -260 to -310, kv 5 or 20 returned -149, kd 2 -188).
+    ``"zero"``: zero torque (the arm sags away under the ball's weight).  ``"in_class"``:
+    the mean action of the task's :class:`TrackingPolicy` (``layout="ball"``, 10 N/m per
+    unit gain, damping 1) with ``k = in_class_k`` (the same law as ``"pd"`` at kv 0, up to
+    clipping).  Episodes start from the seeds ``0 .. n_episodes - 1``.
+
+    Parameters
+    ----------
+    n_episodes : int, default=10
+    kp, kp_z, kv, kd : float
+        Horizontal and vertical stiffness (N/m), task-space feed-forward and damping gain
+        (N s/m) and joint damping (N m s/rad).
+    in_class_k : float or array-like of shape (3,), default=(2, 2, 10)
+        Stiffness gains of the in-class policy (20, 20 and 100 N/m).
+
+    Returns
+    -------
+    dict
+        ``{"pd": mean return, "zero": mean return, "in_class": mean return,
+        "pd_mean_distance": mean ball-to-target distance of the PD controller over the
+        second half of each episode (m), "pd_mean_swing": mean horizontal distance of the
+        ball from the flange over the same half (m; 0 for a ball hanging still),
+        "pd_mean_sag": mean height of the target above the ball over the same half (m)}``.
+    """
+    import gymnasium as gym
+
+    from .. import envs  # noqa: F401  (registers npml/WAMBallCircle-v0)
+
+    n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
+    K = np.array(
+        [check_scalar_arg(kp, "kp", low=0.0)] * 2 + [check_scalar_arg(kp_z, "kp_z", low=0.0)]
+    )
+    kv = check_scalar_arg(kv, "kv", low=0.0)
+    kd = check_scalar_arg(kd, "kd", low=0.0)
+    policy = TASKS["wam-ball"].make_policy()
+    k_in = check_array_arg(in_class_k, "in_class_k", ndim=(0, 1))
+    if k_in.size not in (1, 3):
+        raise ValueError(f"in_class_k must be a number or hold 3 gains; got shape {k_in.shape}.")
+    policy.k = np.broadcast_to(k_in.ravel(), 3).copy()
+    env = gym.make("npml/WAMBallCircle-v0")
+    sim = env.unwrapped.sim
+    lim = sim.torque_limits
+    keys = ("pd", "zero", "in_class", "pd_mean_distance", "pd_mean_swing", "pd_mean_sag")
+    out: dict[str, list] = {k: [] for k in keys}
+    for rule in ("pd", "zero", "in_class"):
+        for seed in range(n_episodes):
+            obs, _ = env.reset(seed=seed)
+            total, done, dist, swing, sag = 0.0, False, [], [], []
+            while not done:
+                if rule == "pd":
+                    J = sim.ee_jacobian()
+                    e, v, qd = obs[20:23] - obs[17:20], obs[23:26], obs[7:14]
+                    a = np.clip((J.T @ (K * e + kv * (v - J @ qd)) - kd * qd) / lim, -1, 1)
+                elif rule == "in_class":
+                    a = np.clip(policy.mean(obs)[0], -1.0, 1.0)
+                else:
+                    a = np.zeros(7)
+                obs, r, term, trunc, info = env.step(a)
+                total += float(r)
+                dist.append(info["distance"])
+                swing.append(float(np.linalg.norm(obs[17:19] - obs[14:16])))
+                sag.append(float(obs[22] - obs[19]))
+                done = term or trunc
+            out[rule].append(total)
+            if rule == "pd":
+                half = len(dist) // 2
+                out["pd_mean_distance"].append(float(np.mean(dist[half:])))
+                out["pd_mean_swing"].append(float(np.mean(swing[half:])))
+                out["pd_mean_sag"].append(float(np.mean(sag[half:])))
+    env.close()
+    return {k: float(np.mean(v)) for k, v in out.items()}
+
+
 TASKS: dict[str, TaskSetup] = {
     "pendulum-swingup": TaskSetup(
         "npml/PendulumSwingUp-v0", 40_000, -200.0, 10, learning_rate=0.02, discount=0.98
@@ -387,6 +516,23 @@ TASKS: dict[str, TaskSetup] = {
         5,
         learning_rate=0.02,
         discount=0.98,
+    ),
+    "wam-ball": TaskSetup(
+        # 200k steps: about 17 iterations of 5 episodes of 2400 steps (24 s: one
+        # revolution), about 2 minutes a seed here.  Checked with mc on 100k steps (seed 0
+        # unless said; from about -1740 at k = 0): discount 0.98 (wam-track's) learned at
+        # learning rate 0.5 (-310) but not at 0.1 or 0.2 (a negative stiffness, about -2000:
+        # the arm sags over seconds, beyond its 0.5 s horizon); 0.999 went negative at 0.3;
+        # at 0.995, learning rate 0.2 reached -396 (seed 1: -415), 0.3 -280 (gp-baseline on
+        # seed 2: -270), 0.5 -213 (gp-baseline -255), but at 0.5 seeds 1 and 2 went to a
+        # negative stiffness, as seed 2 did at 0.2 (and at 0.3 with 10 episodes per
+        # iteration); 0.3 is the compromise
+        "npml/WAMBallCircle-v0",
+        200_000,
+        -240.0,
+        5,
+        learning_rate=0.3,
+        discount=0.995,
     ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
