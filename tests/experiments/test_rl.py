@@ -234,7 +234,7 @@ def test_pg_gym_shows_the_tracking_task_with_its_oracle(tmp_path, monkeypatch):
     ref = m["wam_track_reference"]
     assert ref["pd"] > -8 and ref["zero"] < -40 and ref["in_class"] > -8
     row = result.tables[0].rows[0]
-    assert row[:2] == ["wam-track", "mc"] and row[6] == "12,000 (1/1 seeds)"
+    assert row[:2] == ["wam-track", "mc, 12k steps"] and row[6] == "12,000 (1/1 seeds)"
     judged = next(c for c in result.comparisons if c.quantity.startswith("wam-track: npml's"))
     assert judged.agrees is True  # the median final return (-46) beats zero torque (-49)
     assert result.tables[1].columns[2:] == ["wam-track (to -8)"]
@@ -244,4 +244,45 @@ def test_pg_gym_shows_the_tracking_task_with_its_oracle(tmp_path, monkeypatch):
     )
     m, result = _run("pg-gym")
     judged = next(c for c in result.comparisons if c.quantity.startswith("wam-track: npml's"))
+    assert judged.agrees is False
+
+
+def test_pg_gym_shows_the_ball_task_with_its_oracle(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+    run = {
+        "task": "wam-ball",
+        "method": "gp-baseline",
+        "seed": 0,
+        "budget": 36_000,
+        "steps": [12_000, 24_000, 36_000],
+        "mean_return": [-1700.0, -600.0, -230.0],
+        "solved_at": -240.0,
+    }
+    path = tmp_path / "rl_learning_wam_ball.json"
+    path.write_text(
+        json.dumps(
+            {
+                "command": "python bench/bench_rl.py --tasks wam-ball",
+                "date": "2026-12-24",
+                "machine": "x",
+                "runs": {"wam-ball/gp-baseline/0": run},
+            }
+        )
+    )
+    m, result = _run("pg-gym")
+    ref = m["wam_ball_reference"]
+    assert ref["pd"] > -240 and ref["in_class"] > -240 and ref["zero"] < -1000
+    assert 0 < ref["pd_mean_distance"] < 0.1 and ref["pd_mean_swing"] >= 0
+    row = result.tables[0].rows[0]
+    assert row[:2] == ["wam-ball", "gp-baseline, 36k steps"] and row[6] == "36,000 (1/1 seeds)"
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball: npml's"))
+    assert judged.agrees is True  # the median final return (-810) beats zero torque
+    assert "hanging" in judged.report and "-240 on WAMBallCircle" in result.tables[0].note
+    assert result.tables[1].columns[2:] == ["wam-ball (to -240)"]
+    run["mean_return"] = [-1900.0, -2000.0, -2100.0]  # worse than zero torque: said so
+    path.write_text(json.dumps({"command": "c", "date": "d", "machine": "x", "runs": {"a": run}}))
+    m, result = _run("pg-gym")
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball: npml's"))
     assert judged.agrees is False

@@ -1263,8 +1263,9 @@ def _thresholds(task: str) -> tuple[float, ...]:
     "stable-baselines3 PPO, SAC and DQN",
     reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
     "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
-    "MountainCarContinuous, CartPole and the simulated WAM's reaching and tracking tasks, "
-    "and environment steps to reach -200 / 90 / 475 / -10 / -8, from bench/bench_rl.py and "
+    "MountainCarContinuous, CartPole and the simulated WAM's reaching, tracking and "
+    "ball-on-a-string tasks, and environment steps to reach -200 / 90 / 475 / -10 / -8 / -240, "
+    "from bench/bench_rl.py and "
     "bench/bench_rl_peers.py "
     "(too long for the page's budget), beside rl-baselines3-zoo's published numbers.",
 )
@@ -1349,6 +1350,13 @@ def pg_gym(ctx: Context) -> dict:
         from ..rl.tasks import wam_track_reference
 
         out["wam_track_reference"] = wam_track_reference(10)
+    if any(t == "wam-ball" for t, _ in curves):
+        # the ball task's oracle: a hand-tuned Jacobian-transpose PD controller on the ball's
+        # error, zero torque and an in-class policy (deterministic; 2400-step episodes, about
+        # 5 s per seed for all three: 1 seed on the quick page, else 10)
+        from ..rl.tasks import wam_ball_reference
+
+        out["wam_ball_reference"] = wam_ball_reference(1 if ctx.quick else 10)
     if any(t == "pendulum-swingup" for t, _ in curves):
         # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
         out["swingup_optimum"] = _swingup_optimum(*((101, 81, 9) if ctx.quick else (151, 121, 11)))
@@ -1445,12 +1453,15 @@ _REFERENCE = {
     "Jacobian-transpose PD controller",
     "wam-track": "no published number (npml's simulated WAM); oracle: a hand-tuned "
     "Jacobian-transpose PD controller with feed-forward",
+    "wam-ball": "no published number (npml's simulated WAM, the report's slow ball-on-a-string "
+    "circle); oracle: a hand-tuned Jacobian-transpose PD controller on the ball's error",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
 _WAM_ORACLES = {
     "wam-reach": ("wam_reference", "PD oracle"),
     "wam-track": ("wam_track_reference", "PD + feed-forward oracle"),
+    "wam-ball": ("wam_ball_reference", "PD-on-the-ball oracle"),
 }
 
 
@@ -1783,6 +1794,31 @@ def _(m: dict, ctx: Context) -> Result:
                 "return shows the task can be solved by a policy in the learner's class).",
             )
         )
+    if "wam_ball_reference" in m:
+        ref = m["wam_ball_reference"]
+        ours = [r for r in rows if r[0] == "wam-ball" and r[2].startswith("npml")]
+        best = max((r[7] for r in ours), default=float("nan"))
+        comps.append(
+            Comparison.judged(
+                "wam-ball: npml's best learner against zero torque (the arm sagging under the "
+                "ball's weight, which the gravity compensation leaves out)",
+                f"oracle: Jacobian-transpose PD on the ball's error {ref['pd']:.1f} (mean ball "
+                f"distance {1000 * ref['pd_mean_distance']:.0f} mm over each episode's second "
+                f"half, the ball swinging {1000 * ref['pd_mean_swing']:.0f} mm off the "
+                f"flange and hanging {1000 * ref['pd_mean_sag']:.0f} mm low), zero torque "
+                f"{ref['zero']:.1f}; a policy in the learner's class "
+                f"(TrackingPolicy on the ball, stiffness 20, 20, 100 N/m, no exploration) "
+                f"{ref['in_class']:.1f}",
+                f"npml {best:.1f} (median final training return)",
+                best > ref["zero"],
+                if_agrees="The learner improves on holding still, though its training "
+                "returns (with exploration noise) stay below the hand-tuned controller's; "
+                "stiffer horizontal gains than the oracle's pump the string pendulum's swing.",
+                if_differs="The learner does not beat zero torque within the budget (the "
+                "in-class return shows the task can be solved by a policy in the learner's "
+                "class).",
+            )
+        )
     # steps to reach each threshold, one row per method, tasks side by side
     cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
     methods: dict = {}
@@ -1820,7 +1856,9 @@ def _(m: dict, ctx: Context) -> Result:
                 note="Thresholds: -200 on Pendulum swing-up (from hanging down), 90 on "
                 "MountainCarContinuous, 475 on CartPole, -10 on WAMReach (twice the return of "
                 "the hand-tuned PD controller), -8 on WAMTrack (twice the return of the "
-                "hand-tuned PD + feed-forward controller). npml: mean return of each "
+                "hand-tuned PD + feed-forward controller), -240 on WAMBallCircle (twice the "
+                "return of the hand-tuned PD controller on the ball's error). npml: mean "
+                "return of each "
                 "iteration's training episodes; stable-baselines3: running mean of 10 training "
                 "episodes, with SB3's "
                 "default or rl-baselines3-zoo's tuned hyperparameters as labelled. A task with "
