@@ -413,8 +413,9 @@ def wam_ball_reference(
     the flange (feedback on the ball through the arm pumps the string pendulum), while at
     kp 20 the ball hung 5 cm low (the gravity compensation leaves out its weight, and
     1 N / 20 N/m is 5 cm).  A stiffer vertical gain removes that sag without pumping the
-    swing: kp_z 50-200 with kp 15-40 gave the best, kp 20 and kp_z 100 (-114, 4 cm mean ball
-    distance; kp 25 fell off a cliff to -260 to -310, kv 5 or 20 returned -149, kd 2 -188).
+    swing: of kp_z 20-200 with kp 10-40, kp 20 and kp_z 100 gave the best (-114, 4 cm mean
+    ball distance; kp 25 fell off a cliff to -260 to -310, kv 5 or 20 returned -149, kd 2
+    -188).  Over the 10 default episodes: -118 against -1917 for zero torque.
     ``"zero"``: zero torque (the arm sags away under the ball's weight).  ``"in_class"``:
     the mean action of the task's :class:`TrackingPolicy` (``layout="ball"``, 10 N/m per
     unit gain, damping 1) with ``k = in_class_k`` (the same law as ``"pd"`` at kv 0, up to
