@@ -234,7 +234,7 @@ def test_pg_gym_shows_the_tracking_task_with_its_oracle(tmp_path, monkeypatch):
     ref = m["wam_track_reference"]
     assert ref["pd"] > -8 and ref["zero"] < -40 and ref["in_class"] > -8
     row = result.tables[0].rows[0]
-    assert row[:2] == ["wam-track", "mc, 12k steps"] and row[6] == "12,000 (1/1 seeds)"
+    assert row[:2] == ["wam-track", "mc"] and row[6] == "12,000 (1/1 seeds)"
     judged = next(c for c in result.comparisons if c.quantity.startswith("wam-track: npml's"))
     assert judged.agrees is True  # the median final return (-46) beats zero torque (-49)
     assert result.tables[1].columns[2:] == ["wam-track (to -8)"]
