@@ -293,32 +293,53 @@ def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 
         ``{"pd": mean return, "zero": mean return, "pd_final_distance": mean final distance
         (m)}``.
     """
+
+    def pd(obs, sim):
+        tau = sim.ee_jacobian().T @ (kp * (obs[17:20] - obs[14:17])) - kd * obs[7:14]
+        return tau / sim.torque_limits
+
+    returns, traces = _controller_episodes(
+        "npml/WAMReach-v0",
+        {"pd": pd, "zero": lambda obs, sim: np.zeros(7)},
+        int(n_episodes),
+        trace=lambda obs, info: (info["distance"],),
+    )
+    out = {k: float(np.mean(v)) for k, v in returns.items()}
+    out["pd_final_distance"] = float(np.mean([t[-1, 0] for t in traces["pd"]]))
+    return out
+
+
+def _controller_episodes(env_id: str, controllers: dict, n_episodes: int, trace=None):
+    """Run fixed controllers on seeded episodes of a WAM task: the loop of the oracles.
+
+    ``controllers`` maps a name to ``rule(obs, sim) -> torque action`` (clipped to [-1, 1]
+    here); every controller gets the episodes seeded ``0 .. n_episodes - 1``.  ``trace``,
+    if given, maps ``(obs, info)`` after each step to a tuple of floats.  Returns
+    ``{name: [episode returns]}`` and ``{name: [array (steps, n_traced) per episode]}``.
+    """
     import gymnasium as gym
 
-    from .. import envs  # noqa: F401  (registers npml/WAMReach-v0)
+    from .. import envs  # noqa: F401  (registers the npml/WAM* environments)
 
-    env = gym.make("npml/WAMReach-v0")
+    env = gym.make(env_id)
     sim = env.unwrapped.sim
-    lim = sim.torque_limits
-    out = {"pd": [], "zero": [], "pd_final_distance": []}
-    for rule in ("pd", "zero"):
-        for seed in range(int(n_episodes)):
+    returns: dict[str, list] = {}
+    traces: dict[str, list] = {}
+    for name, rule in controllers.items():
+        returns[name], traces[name] = [], []
+        for seed in range(n_episodes):
             obs, _ = env.reset(seed=seed)
-            total, done, info = 0.0, False, {}
+            total, done, steps = 0.0, False, []
             while not done:
-                if rule == "pd":
-                    tau = sim.ee_jacobian().T @ (kp * (obs[17:20] - obs[14:17])) - kd * obs[7:14]
-                    a = np.clip(tau / lim, -1.0, 1.0)
-                else:
-                    a = np.zeros(7)
-                obs, r, term, trunc, info = env.step(a)
+                obs, r, term, trunc, info = env.step(np.clip(rule(obs, sim), -1.0, 1.0))
                 total += float(r)
+                if trace is not None:
+                    steps.append(trace(obs, info))
                 done = term or trunc
-            out[rule].append(total)
-            if rule == "pd":
-                out["pd_final_distance"].append(info["distance"])
+            returns[name].append(total)
+            traces[name].append(np.asarray(steps, dtype=float))
     env.close()
-    return {k: float(np.mean(v)) for k, v in out.items()}
+    return returns, traces
 
 
 def wam_track_reference(
@@ -356,41 +377,30 @@ def wam_track_reference(
         "pd_mean_distance": mean tracking distance of the PD controller over the second half
         of each episode (m)}``.
     """
-    import gymnasium as gym
-
-    from .. import envs  # noqa: F401  (registers npml/WAMTrack-v0)
-
     n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
     kp = check_scalar_arg(kp, "kp", low=0.0)
     kv = check_scalar_arg(kv, "kv", low=0.0)
     kd = check_scalar_arg(kd, "kd", low=0.0)
     policy = TrackingPolicy(np.full(3, check_scalar_arg(in_class_k, "in_class_k")))
-    env = gym.make("npml/WAMTrack-v0")
-    sim = env.unwrapped.sim
-    lim = sim.torque_limits
-    out: dict[str, list] = {"pd": [], "zero": [], "in_class": [], "pd_mean_distance": []}
-    for rule in ("pd", "zero", "in_class"):
-        for seed in range(n_episodes):
-            obs, _ = env.reset(seed=seed)
-            total, done, dist = 0.0, False, []
-            while not done:
-                if rule == "pd":
-                    J = sim.ee_jacobian()
-                    e, v, qd = obs[17:20] - obs[14:17], obs[20:23], obs[7:14]
-                    a = np.clip((J.T @ (kp * e + kv * (v - J @ qd)) - kd * qd) / lim, -1, 1)
-                elif rule == "in_class":
-                    a = np.clip(policy.mean(obs)[0], -1.0, 1.0)
-                else:
-                    a = np.zeros(7)
-                obs, r, term, trunc, info = env.step(a)
-                total += float(r)
-                dist.append(info["distance"])
-                done = term or trunc
-            out[rule].append(total)
-            if rule == "pd":
-                out["pd_mean_distance"].append(float(np.mean(dist[len(dist) // 2 :])))
-    env.close()
-    return {k: float(np.mean(v)) for k, v in out.items()}
+
+    def pd(obs, sim):
+        J = sim.ee_jacobian()
+        e, v, qd = obs[17:20] - obs[14:17], obs[20:23], obs[7:14]
+        return (J.T @ (kp * e + kv * (v - J @ qd)) - kd * qd) / sim.torque_limits
+
+    returns, traces = _controller_episodes(
+        "npml/WAMTrack-v0",
+        {
+            "pd": pd,
+            "zero": lambda obs, sim: np.zeros(7),
+            "in_class": lambda obs, sim: policy.mean(obs)[0],
+        },
+        n_episodes,
+        trace=lambda obs, info: (info["distance"],),
+    )
+    out = {k: float(np.mean(v)) for k, v in returns.items()}
+    out["pd_mean_distance"] = float(np.mean([t[len(t) // 2 :, 0].mean() for t in traces["pd"]]))
+    return out
 
 
 def wam_ball_reference(
@@ -439,10 +449,6 @@ def wam_ball_reference(
         ball from the flange over the same half (m; 0 for a ball hanging still),
         "pd_mean_sag": mean height of the target above the ball over the same half (m)}``.
     """
-    import gymnasium as gym
-
-    from .. import envs  # noqa: F401  (registers npml/WAMBallCircle-v0)
-
     n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
     K = np.array(
         [check_scalar_arg(kp, "kp", low=0.0)] * 2 + [check_scalar_arg(kp_z, "kp_z", low=0.0)]
@@ -454,38 +460,32 @@ def wam_ball_reference(
     if k_in.size not in (1, 3):
         raise ValueError(f"in_class_k must be a number or hold 3 gains; got shape {k_in.shape}.")
     policy.k = np.broadcast_to(k_in.ravel(), 3).copy()
-    env = gym.make("npml/WAMBallCircle-v0")
-    sim = env.unwrapped.sim
-    lim = sim.torque_limits
-    keys = ("pd", "zero", "in_class", "pd_mean_distance", "pd_mean_swing", "pd_mean_sag")
-    out: dict[str, list] = {k: [] for k in keys}
-    for rule in ("pd", "zero", "in_class"):
-        for seed in range(n_episodes):
-            obs, _ = env.reset(seed=seed)
-            total, done, dist, swing, sag = 0.0, False, [], [], []
-            while not done:
-                if rule == "pd":
-                    J = sim.ee_jacobian()
-                    e, v, qd = obs[20:23] - obs[17:20], obs[23:26], obs[7:14]
-                    a = np.clip((J.T @ (K * e + kv * (v - J @ qd)) - kd * qd) / lim, -1, 1)
-                elif rule == "in_class":
-                    a = np.clip(policy.mean(obs)[0], -1.0, 1.0)
-                else:
-                    a = np.zeros(7)
-                obs, r, term, trunc, info = env.step(a)
-                total += float(r)
-                dist.append(info["distance"])
-                swing.append(float(np.linalg.norm(obs[17:19] - obs[14:16])))
-                sag.append(float(obs[22] - obs[19]))
-                done = term or trunc
-            out[rule].append(total)
-            if rule == "pd":
-                half = len(dist) // 2
-                out["pd_mean_distance"].append(float(np.mean(dist[half:])))
-                out["pd_mean_swing"].append(float(np.mean(swing[half:])))
-                out["pd_mean_sag"].append(float(np.mean(sag[half:])))
-    env.close()
-    return {k: float(np.mean(v)) for k, v in out.items()}
+
+    def pd(obs, sim):
+        J = sim.ee_jacobian()
+        e, v, qd = obs[20:23] - obs[17:20], obs[23:26], obs[7:14]
+        return (J.T @ (K * e + kv * (v - J @ qd)) - kd * qd) / sim.torque_limits
+
+    def trace(obs, info):
+        # distance to the target, the ball's horizontal swing off the flange, its sag
+        swing = float(np.linalg.norm(obs[17:19] - obs[14:16]))
+        return info["distance"], swing, float(obs[22] - obs[19])
+
+    returns, traces = _controller_episodes(
+        "npml/WAMBallCircle-v0",
+        {
+            "pd": pd,
+            "zero": lambda obs, sim: np.zeros(7),
+            "in_class": lambda obs, sim: policy.mean(obs)[0],
+        },
+        n_episodes,
+        trace=trace,
+    )
+    out = {k: float(np.mean(v)) for k, v in returns.items()}
+    halves = np.array([t[len(t) // 2 :].mean(0) for t in traces["pd"]])
+    for i, key in enumerate(("pd_mean_distance", "pd_mean_swing", "pd_mean_sag")):
+        out[key] = float(halves[:, i].mean())
+    return out
 
 
 TASKS: dict[str, TaskSetup] = {
