@@ -1465,6 +1465,14 @@ _WAM_ORACLES = {
 }
 
 
+def _best_npml_final(rows: list, task: str) -> float:
+    """The best median final return of npml's learners on ``task`` in the steps table
+    (column 7), NaN if none ran."""
+    return max(
+        (r[7] for r in rows if r[0] == task and r[2].startswith("npml")), default=float("nan")
+    )
+
+
 def _smoothed(r: dict) -> tuple[np.ndarray, np.ndarray]:
     """A run's curve: npml's per-iteration means as they are, a peer's episode returns as
     the running mean of 10 episodes (fewer at the start)."""
@@ -1756,8 +1764,7 @@ def _(m: dict, ctx: Context) -> Result:
         )
     if "wam_reference" in m:
         ref = m["wam_reference"]
-        ours = [r for r in rows if r[0] == "wam-reach" and r[2].startswith("npml")]
-        best = max((r[7] for r in ours), default=float("nan"))
+        best = _best_npml_final(rows, "wam-reach")
         comps.append(
             Comparison.judged(
                 "wam-reach: npml's best learner against zero torque (the arm holding still)",
@@ -1774,8 +1781,7 @@ def _(m: dict, ctx: Context) -> Result:
         )
     if "wam_track_reference" in m:
         ref = m["wam_track_reference"]
-        ours = [r for r in rows if r[0] == "wam-track" and r[2].startswith("npml")]
-        best = max((r[7] for r in ours), default=float("nan"))
+        best = _best_npml_final(rows, "wam-track")
         comps.append(
             Comparison.judged(
                 "wam-track: npml's best learner against zero torque (the arm holding still "
@@ -1796,8 +1802,7 @@ def _(m: dict, ctx: Context) -> Result:
         )
     if "wam_ball_reference" in m:
         ref = m["wam_ball_reference"]
-        ours = [r for r in rows if r[0] == "wam-ball" and r[2].startswith("npml")]
-        best = max((r[7] for r in ours), default=float("nan"))
+        best = _best_npml_final(rows, "wam-ball")
         comps.append(
             Comparison.judged(
                 "wam-ball: npml's best learner against zero torque (the arm sagging under the "
