@@ -342,6 +342,20 @@ def _controller_episodes(env_id: str, controllers: dict, n_episodes: int, trace=
     return returns, traces
 
 
+def _pd_feed_forward(layout: str, K, kv: float, kd: float):
+    """The oracles' Jacobian-transpose PD law with feed-forward, on the observation slots of
+    ``TrackingPolicy``'s ``layout``: ``tau = J^T (K e + kv (v_ref - J qd)) - kd qd``, as a
+    fraction of the torque limits (``e``: target minus tracked point; ``K`` scalar or (3,))."""
+    tracked, target, velocity = TrackingPolicy._LAYOUTS[layout][:3]
+
+    def rule(obs, sim):
+        J = sim.ee_jacobian()
+        e, v, qd = obs[target] - obs[tracked], obs[velocity], obs[7:14]
+        return (J.T @ (K * e + kv * (v - J @ qd)) - kd * qd) / sim.torque_limits
+
+    return rule
+
+
 def wam_track_reference(
     n_episodes: int = 10,
     *,
@@ -383,11 +397,7 @@ def wam_track_reference(
     kd = check_scalar_arg(kd, "kd", low=0.0)
     policy = TrackingPolicy(np.full(3, check_scalar_arg(in_class_k, "in_class_k")))
 
-    def pd(obs, sim):
-        J = sim.ee_jacobian()
-        e, v, qd = obs[17:20] - obs[14:17], obs[20:23], obs[7:14]
-        return (J.T @ (kp * e + kv * (v - J @ qd)) - kd * qd) / sim.torque_limits
-
+    pd = _pd_feed_forward("track", kp, kv, kd)
     returns, traces = _controller_episodes(
         "npml/WAMTrack-v0",
         {
@@ -461,10 +471,7 @@ def wam_ball_reference(
         raise ValueError(f"in_class_k must be a number or hold 3 gains; got shape {k_in.shape}.")
     policy.k = np.broadcast_to(k_in.ravel(), 3).copy()
 
-    def pd(obs, sim):
-        J = sim.ee_jacobian()
-        e, v, qd = obs[20:23] - obs[17:20], obs[23:26], obs[7:14]
-        return (J.T @ (K * e + kv * (v - J @ qd)) - kd * qd) / sim.torque_limits
+    pd = _pd_feed_forward("ball", K, kv, kd)
 
     def trace(obs, info):
         # distance to the target, the ball's horizontal swing off the flange, its sag
