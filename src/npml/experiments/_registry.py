@@ -266,7 +266,7 @@ SECTIONS: dict[str, str] = {
 #: modules are imported only when the section is asked for.
 SECTION_MODULES: dict[str, tuple[str, ...]] = {
     "gp": ("npml.experiments.gp",),
-    "rl": ("npml.experiments.rl",),
+    "rl": ("npml.experiments.rl", "npml.experiments.rl_gradient"),
     "robotics": (
         "npml.experiments.robotics",
         "npml.experiments.robotics_ball",

@@ -1,0 +1,439 @@
+"""Report reproduction, section ``rl``: policy-gradient accuracy off the linear-quadratic task.
+
+* ``pg-variance-gym`` (§2.2.2, eqs. 3-4): the gradient estimators of ``pg-variance`` on
+  gymnasium tasks (Pendulum swing-up, MountainCarContinuous) with a fixed policy of the class
+  the learning curves use, against a large-sample Monte-Carlo reference gradient (no closed
+  form exists there): mean squared error, angle, variance and paired bias by number of
+  roll-outs, over many repetitions.
+
+The reference is eq. (3) with a per-step mean baseline cross-fitted between two halves of
+the episodes (independent of each episode's actions, so unbiased), from thousands of
+episodes; its own standard error comes from batch means and is shown on the page as the
+floor it puts under every measured MSE.  :func:`mc_reference` is checked against the
+closed-form gradient of :class:`~npml.rl.LinearQuadraticTask` in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..rl import GPPolicyGradient, Transitions
+from ._registry import Comparison, Context, Result, Table
+from .rl import _PG_ROWS, _pg_stats, _reinforce, experiment
+
+#: estimator key -> label; pg-variance's rows less the exact-Q oracle (no closed form here),
+#: plus the reference's own estimator at the same number of roll-outs
+_ROWS = {
+    k: _PG_ROWS.get(
+        k, "Monte-Carlo, cross-fitted per-step mean baseline (the reference's estimator)"
+    )
+    for k in ("mc", "mc-mean", "mc-step", "reinforce", "gp", "gp-cf", "mc-cf", "all-action", "bq")
+}
+
+#: task -> set-up: npml.rl.tasks key, horizon (steps), the hand-chosen mean action the
+#: fixed policy is fitted to, the box its features are fitted on, and whether episodes all
+#: last the horizon (then a vectorised environment collects them without bias)
+_TASKS = {
+    "Pendulum-v1": {
+        "setup": "pendulum-swingup",
+        "horizon": 100,
+        "controller": "1.5 tanh(θ̇): pump energy along the angular velocity",
+        "fixed_length": True,
+    },
+    "MountainCarContinuous-v0": {
+        "setup": "mountaincar",
+        "horizon": 200,
+        "controller": "0.8 tanh(v / 0.01): push along the velocity",
+        "fixed_length": False,
+    },
+}
+
+
+def _controller(task: str, S: np.ndarray) -> np.ndarray:
+    if task == "Pendulum-v1":  # observations (cos θ, sin θ, θ̇); torque limit 2
+        return 1.5 * np.tanh(S[:, 2:3])
+    return 0.8 * np.tanh(S[:, 1:2] / 0.01)  # (position, velocity); force limit 1
+
+
+def _state_grid(task: str) -> np.ndarray:
+    if task == "Pendulum-v1":
+        th, v = np.meshgrid(np.linspace(-np.pi, np.pi, 41), np.linspace(-8, 8, 41))
+        th, v = th.ravel(), v.ravel()
+        return np.c_[np.cos(th), np.sin(th), v]
+    x, v = np.meshgrid(np.linspace(-1.2, 0.6, 41), np.linspace(-0.07, 0.07, 41))
+    return np.c_[x.ravel(), v.ravel()]
+
+
+def fixed_policy(task: str):
+    """The fixed policy of ``task``: the learning curves' policy class (``npml.rl.tasks``),
+    its mean fitted by ridge regression on a state grid to a hand-chosen controller, with the
+    task's exploration std.  Deterministic."""
+    from ..rl.tasks import TASKS
+
+    policy = TASKS[_TASKS[task]["setup"]].make_policy()
+    S = _state_grid(task)
+    Phi = policy.phi(S)
+    W = np.linalg.solve(Phi.T @ Phi + 1e-3 * np.eye(Phi.shape[1]), Phi.T @ _controller(task, S))
+    policy.gain = W.T.copy()
+    return policy
+
+
+def collect(env_id: str, horizon: int, policy, n_episodes: int, rng, *, fixed_length: bool):
+    """``n_episodes`` episodes of at most ``horizon`` steps through gymnasium.
+
+    Episodes that all run to the horizon are collected by a vectorised environment (copies
+    stepped together); otherwise by one environment, episode after episode: taking the first
+    ``n`` episodes to finish from copies run together would favour the short ones.
+    """
+    import gymnasium as gym
+
+    import npml.envs  # noqa: F401  (registers npml/...)
+
+    from ..rl import collect_rollouts
+
+    def limited(env):
+        return gym.wrappers.TimeLimit(env.unwrapped, horizon)
+
+    if fixed_length:
+        env = gym.make_vec(
+            env_id, num_envs=min(n_episodes, 50), vectorization_mode="sync", wrappers=[limited]
+        )
+    else:
+        env = limited(gym.make(env_id))
+    try:
+        return collect_rollouts(env, policy, n_episodes=n_episodes, random_state=rng)
+    finally:
+        env.close()
+
+
+def _step_baseline(data: Transitions, G: np.ndarray, fold: np.ndarray) -> np.ndarray:
+    """Per-step mean of the returns-to-go of the *other* fold's episodes (0 where none)."""
+    step = data.step
+    H = int(step.max()) + 1
+    base = np.zeros(len(data))
+    for f in np.unique(fold):
+        other = fold != f
+        total = np.bincount(step[other], G[other], minlength=H)
+        count = np.bincount(step[other], minlength=H)
+        b = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+        base[fold == f] = b[step[fold == f]]
+    return base
+
+
+def episode_contributions(policy, data: Transitions, discount: float) -> np.ndarray:
+    """Each episode's term of eq. (3) with the cross-fitted per-step baseline, (n_ep, n_params).
+
+    ``sum_t gamma^t grad log pi(a_t | s_t) (G_t - b_t)``, ``b_t`` the mean return-to-go at
+    step ``t`` of the episodes of the other fold (even / odd episodes): independent of the
+    episode's own actions, so the mean over episodes is an unbiased gradient estimate.
+    """
+    G = data.returns_to_go(discount)
+    idx = data.episode_index()
+    base = _step_baseline(data, G, idx % 2)
+    score = policy.log_prob_gradient(data.states, data.actions)
+    U = np.zeros((data.n_episodes, score.shape[1]))
+    np.add.at(U, idx, (data.step_discounts(discount) * (G - base))[:, None] * score)
+    return U
+
+
+def mc_reference(policy, data: Transitions, discount: float, n_batches: int = 20) -> dict:
+    """The Monte-Carlo reference gradient and its standard error by batch means.
+
+    Returns
+    -------
+    dict
+        ``grad`` (n_params,), ``se`` (n_params,: standard error of each component, from the
+        spread of ``n_batches`` consecutive batch means), ``floor`` (``sum se^2 /
+        ||grad||^2``: the expected squared error of the reference relative to its squared
+        norm, which every MSE measured against it carries on top), ``n_episodes``.
+    """
+    U = episode_contributions(policy, data, discount)
+    grad = U.mean(0)
+    k = min(int(n_batches), U.shape[0])
+    means = np.array([b.mean(0) for b in np.array_split(U, k)])
+    se = means.std(0, ddof=1) / np.sqrt(k)
+    # eq. (3) without a baseline, per episode: its variance over n episodes is this / n
+    G = data.returns_to_go(discount)
+    score = policy.log_prob_gradient(data.states, data.actions)
+    U0 = np.zeros_like(U)
+    np.add.at(U0, data.episode_index(), (data.step_discounts(discount) * G)[:, None] * score)
+    n2 = float(grad @ grad)
+    return {
+        "grad": grad,
+        "se": se,
+        "floor": float(np.sum(se**2) / n2),
+        "n_episodes": int(U.shape[0]),
+        "mc_episode_var": float(U0.var(0, ddof=1).sum() / n2),
+    }
+
+
+def _estimators(discount: float, reg) -> dict:
+    g = discount
+    return {
+        "mc": GPPolicyGradient("mc", discount=g),
+        "mc-mean": GPPolicyGradient("mc", baseline="mean", discount=g),
+        "gp": GPPolicyGradient("gp", regressor=reg, discount=g),
+        "gp-cf": GPPolicyGradient("gp", baseline="crossfit", regressor=reg, discount=g),
+        "mc-cf": GPPolicyGradient("mc", baseline="crossfit", regressor=reg, discount=g),
+        "all-action": GPPolicyGradient("all-action", regressor=reg, discount=g),
+        "bq": GPPolicyGradient("bq", discount=g),
+    }
+
+
+@experiment(
+    "rl",
+    "pg-variance-gym",
+    title="Policy-gradient estimates on Pendulum and MountainCar against a large-sample "
+    "Monte-Carlo reference gradient",
+    reproduces="Report §2.2.2, eqs. (3)-(4), off the linear-quadratic task: mean squared "
+    "error, angle, variance and paired bias of Monte-Carlo, GP action-value, GP-baseline, "
+    "all-action and Bayesian-quadrature gradient estimates of a fixed policy on gymnasium's "
+    "Pendulum (swing-up from the bottom) and MountainCarContinuous, by number of roll-outs, "
+    "against eq. (3) from thousands of episodes.",
+)
+def pg_variance_gym(ctx: Context) -> dict:
+    from ..gaussian_process import SparseOnlineGPRegressor
+    from ..rl.tasks import TASKS
+
+    episodes = [5, 20] if ctx.quick else [5, 10, 20, 40]
+    reps = 3 if ctx.quick else 12
+    n_ref = 400 if ctx.quick else 4000
+    n_pilot = 10 if ctx.quick else 20
+    out = {"episodes": episodes, "reps": reps, "tasks": {}}
+    for task in ctx.progress(list(_TASKS), "tasks"):
+        spec = _TASKS[task]
+        setup = TASKS[spec["setup"]]
+        g, H = setup.discount, spec["horizon"]
+        policy = fixed_policy(task)
+
+        def run(n, stream, setup=setup, H=H, policy=policy, spec=spec):
+            return collect(
+                setup.env_id, H, policy, n, ctx.rng(stream), fixed_length=spec["fixed_length"]
+            )
+
+        ref_data = run(n_ref, f"{task}-reference")
+        ref = mc_reference(policy, ref_data, g)
+        # GP hyperparameters by marginal likelihood once per task, on a pilot batch
+        fit = GPPolicyGradient("gp", discount=g, random_state=ctx.seed_for(f"{task}-gp"))
+        fit.gradient(policy, run(n_pilot, f"{task}-pilot"))
+        reg = SparseOnlineGPRegressor(
+            fit.q_model_.kernel_, alpha=fit.q_model_.noise_variance_, capacity=150, tol=1e-3
+        )
+        ests = _estimators(g, reg)
+        cells = []
+        for n in ctx.progress(episodes, f"{task} roll-outs"):
+            grads = {k: [] for k in _ROWS}
+            for rep in range(reps):
+                data = run(n, f"{task}-{n}-{rep}")
+                for k, est in ests.items():
+                    grads[k].append(est.gradient(policy, data))
+                grads["reinforce"].append(_reinforce(policy, data, g))
+                grads["mc-step"].append(episode_contributions(policy, data, g).mean(0))
+            cells.append({"episodes": n, "grads": {k: np.array(v) for k, v in grads.items()}})
+        returns = ref_data.episode_returns(g)
+        out["tasks"][task] = {
+            "env_id": setup.env_id,
+            "horizon": H,
+            "discount": g,
+            "std": float(np.ravel(policy.std)[0]),
+            "n_params": int(policy.n_params),
+            "controller": spec["controller"],
+            "reference": ref,
+            "ref_return": float(returns.mean()),
+            "ref_return_se": float(returns.std(ddof=1) / np.sqrt(len(returns))),
+            "ref_terminated": float(ref_data.terminated.sum() / ref_data.n_episodes),
+            "ref_mean_length": float(ref_data.episode_lengths.mean()),
+            "length_scales": np.asarray(fit.q_model_.kernel_.k2.length_scale, float),
+            "cells": cells,
+        }
+    return out
+
+
+def _ratio_interval(A: np.ndarray, B: np.ndarray, n_boot: int = 2000) -> tuple[float, float]:
+    """90% bootstrap interval (over repetitions, paired) of ``var(A) / var(B)``."""
+    rng = np.random.default_rng(0)
+    r = len(A)
+    idx = rng.integers(r, size=(n_boot, r))
+    va = A[idx].var(1).sum(-1)
+    vb = B[idx].var(1).sum(-1)
+    q = np.quantile(va / np.maximum(vb, 1e-300), [0.05, 0.95])
+    return float(q[0]), float(q[1])
+
+
+def _noise_levels(G: np.ndarray, mc: np.ndarray, ref: np.ndarray, floor: float) -> tuple:
+    """What ``|bias|`` and ``|paired diff.|`` (relative to ``||ref||``) would be with no bias
+    at all: ``sqrt(tr cov / reps (+ the reference's floor))``."""
+    r, n2 = len(G), float(ref @ ref)
+    bias = np.sqrt(G.var(0, ddof=1).sum() / n2 / r + floor)
+    paired = np.sqrt((G - mc).var(0, ddof=1).sum() / n2 / r)
+    return float(bias), float(paired)
+
+
+@pg_variance_gym.render
+def _(m: dict, ctx: Context) -> Result:
+    import matplotlib.pyplot as plt
+
+    episodes, tasks = m["episodes"], m["tasks"]
+    nN = episodes[-1]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(12, 4.8), layout="constrained")
+    axes = np.atleast_1d(axes)
+    tables, comps, parts = [], [], []
+    for ax, (task, t) in zip(axes, tasks.items(), strict=True):
+        ref = np.asarray(t["reference"]["grad"])
+        floor = float(t["reference"]["floor"])
+        v1 = float(t["reference"]["mc_episode_var"])
+        n_ref = t["reference"]["n_episodes"]
+        stats, grads = {}, {}
+        for cell in t["cells"]:
+            n = cell["episodes"]
+            mc = np.asarray(cell["grads"]["mc"])
+            for k in _ROWS:
+                G = np.asarray(cell["grads"][k])
+                grads[(n, k)] = G
+                stats[(n, k)] = _pg_stats(G, ref, mc)
+                stats[(n, k)]["bias_noise"], stats[(n, k)]["paired_noise"] = _noise_levels(
+                    G, mc, ref, floor
+                )
+        for k, label in _ROWS.items():
+            ax.loglog(episodes, [stats[(n, k)]["mse"] for n in episodes], "o-", label=label)
+        ax.loglog(
+            episodes,
+            [v1 / n + floor for n in episodes],
+            "k--",
+            lw=1,
+            label="eq. (3) expected: its per-episode variance (reference's episodes) / n",
+        )
+        ax.axhline(floor, color="k", ls=":", lw=1, label="reference's own error (MSE floor)")
+        ax.set_xticks(episodes, [str(n) for n in episodes])
+        ax.xaxis.set_minor_locator(plt.NullLocator())
+        ax.set_xlabel("roll-outs per estimate")
+        ax.set_ylabel("MSE / ||reference gradient||²")
+        ax.set_title(
+            f"{task}: {t['horizon']} steps, {t['n_params']} policy parameters, reference "
+            f"from {n_ref} episodes",
+            fontsize=9,
+        )
+        rows = []
+        for n in episodes:
+            for k, label in _ROWS.items():
+                s = stats[(n, k)]
+                rows.append(
+                    [
+                        n,
+                        label,
+                        s["mse"],
+                        s["mse"] - floor,
+                        s["angle"],
+                        s["var"],
+                        s["bias"],
+                        s["bias_noise"],
+                        s["paired"],
+                        s["paired_noise"],
+                    ]
+                )
+        ls = np.asarray(t["length_scales"], float)
+        tables.append(
+            Table(
+                f"{task} ({t['env_id']}, {t['horizon']} steps, discount {t['discount']:g}): "
+                f"gradient estimates over {m['reps']} independent batches per roll-out count, "
+                f"against eq. (3) from {n_ref} episodes",
+                [
+                    "roll-outs",
+                    "estimator",
+                    "MSE",
+                    "MSE − floor",
+                    "mean angle (°)",
+                    "variance",
+                    "|bias|",
+                    "|bias| if unbiased",
+                    "|paired diff. to eq. 3|",
+                    "|paired diff.| if unbiased",
+                ],
+                rows,
+                note=f"Fixed policy: the learning curves' policy class for this task "
+                f"(LinearGaussianPolicy on RBF features, std {t['std']:g}), its mean fitted to "
+                f"{t['controller']}; mean discounted return {t['ref_return']:.2f} ± "
+                f"{t['ref_return_se']:.2f}, {100 * t['ref_terminated']:.0f}% of the episodes "
+                f"terminated (mean length {t['ref_mean_length']:.0f} steps). Reference: eq. (3) "
+                f"from {n_ref} episodes with a per-step mean baseline cross-fitted between "
+                f"even and odd episodes (unbiased); its relative standard error (batch means, "
+                f"20 batches) is {np.sqrt(floor):.3f}, so every MSE carries a floor of "
+                f"{floor:.4f} ('MSE − floor' subtracts it) and every angle about "
+                f"{np.degrees(np.arctan(np.sqrt(floor))):.0f}°. All normalised by "
+                "||reference||²; variance as in pg-variance (over repetitions, ddof 0). "
+                "'|bias|' is the mean estimate's distance to the reference; 'if unbiased' is "
+                "what it would be from the spread over repetitions (and the reference's "
+                "error) alone. 'Paired' is the mean difference to eq. (3) on the same "
+                "roll-outs, free of the reference's error but not of eq. (3)'s noise. GP of Q: "
+                f"ARD RBF, length scales {np.round(ls, 2).tolist()} (state dims, then the "
+                "action in std units; 10 is the upper bound), fitted once on a pilot batch, "
+                "sparse on-line GP with 150 basis vectors.",
+            )
+        )
+        # verdicts at the most roll-outs
+        G = {k: grads[(nN, k)] for k in _ROWS}
+        v = {k: stats[(nN, k)]["var"] for k in _ROWS}
+        lo, hi = _ratio_interval(G["gp"], G["mc"])
+        r_gp = v["gp"] / v["mc"]
+        flat = ls[-1] >= 5.0  # the GP's action length scale, in units of the policy's std
+        best_gp = min(("gp", "gp-cf", "mc-cf", "all-action"), key=lambda k: stats[(nN, k)]["mse"])
+        best_mc = min(("mc", "mc-mean", "mc-step"), key=lambda k: stats[(nN, k)]["mse"])
+        mse_gp, mse_mc = stats[(nN, best_gp)]["mse"], stats[(nN, best_mc)]["mse"]
+        comps.append(
+            Comparison.judged(
+                f"GP action values reduce the gradient's variance on {task}",
+                "§2.2.2: 'the variance of the estimation can be significantly reduced' "
+                "(eq. 4 against eq. 3)",
+                f"{nN} roll-outs: variance ×{r_gp:.2f} (90% bootstrap interval over "
+                f"repetitions {lo:.2f}-{hi:.2f}) for eq. (4) against eq. (3); GP action "
+                f"length scale {ls[-1]:.1f} policy std",
+                hi < 0.5,
+                if_agrees="Eq. (4) with the GP fitted on the same roll-outs at least halves "
+                "the variance of eq. (3), beyond the spread over repetitions.",
+                if_differs="Eq. (4) as stated does not halve the variance of eq. (3) here"
+                + (
+                    ": the GP's Q barely depends on the action (its action length scale is "
+                    "many policy stds), so Q_GP(s, a) is close to V(s) and the score times "
+                    "V(s) remains, which only a baseline removes."
+                    if flat
+                    else " (the interval's upper end is above one half)."
+                ),
+            )
+        )
+        comps.append(
+            Comparison.judged(
+                f"a GP-based estimator beats the best Monte-Carlo one on {task}",
+                "npml's reading of §2.2.2 (GP baselines, the all-action gradient; the report "
+                "compares with plain eq. 3 only)",
+                f"{nN} roll-outs, MSE: best GP-based ({_ROWS[best_gp]}) {mse_gp:.3f}, best "
+                f"Monte-Carlo ({_ROWS[best_mc]}) {mse_mc:.3f}; floor {floor:.4f}",
+                mse_gp < mse_mc,
+                if_agrees="Using the GP for a baseline or integrating the policy against it "
+                "gives a lower MSE than every Monte-Carlo estimate with a baseline tried.",
+                if_differs="A Monte-Carlo estimate with a simple baseline is at least as "
+                "accurate as every GP-based estimate here.",
+            )
+        )
+        # eq. (3)'s variance against its prediction v1 / n (the 1/n law), ddof 1
+        ratios = [grads[(n, "mc")].var(0, ddof=1).sum() / (ref @ ref) * n / v1 for n in episodes]
+        aa = stats[(nN, "all-action")]
+        parts.append(
+            f"{task} ({t['horizon']} steps, {t['n_params']} parameters; reference from "
+            f"{n_ref} episodes, relative standard error {np.sqrt(floor):.3f}, MSE floor "
+            f"{floor:.4f}): with {nN} roll-outs, relative MSE of eq. (3) "
+            f"{stats[(nN, 'mc')]['mse']:.2f} (its variance over the 1/n prediction from the "
+            f"reference's episodes: {', '.join(f'{r:.2f}' for r in ratios)} at "
+            f"{', '.join(map(str, episodes))} roll-outs), with a mean baseline "
+            f"{stats[(nN, 'mc-mean')]['mse']:.2f}, with the reference's per-step baseline "
+            f"{stats[(nN, 'mc-step')]['mse']:.2f}, eq. (4) {stats[(nN, 'gp')]['mse']:.2f}, "
+            f"cross-fitted GP baseline {stats[(nN, 'mc-cf')]['mse']:.2f}, all-action "
+            f"{aa['mse']:.2f} (|bias| {aa['bias']:.2f} against {aa['bias_noise']:.2f} from "
+            f"noise alone), BQ {stats[(nN, 'bq')]['mse']:.2f}"
+        )
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
+    return Result(
+        summary="; ".join(parts) + ".",
+        figures={"pg_variance_gym": fig},
+        tables=tables,
+        comparisons=comps,
+    )
