@@ -13,6 +13,8 @@ MountainCar, and shortest-path values of a maze with a wall.  Experiments:
   an admission test and as a replacement rule, on k-NN and eSIG graphs, over several seeds.
 * ``pg-variance`` (§2.2.2, eqs. 3-4): mean squared error, angle, variance and paired bias of
   gradient estimates against the exact gradient, by number of roll-outs and return noise.
+  Its off-LQ counterpart, ``pg-variance-gym`` (Pendulum and MountainCar against a
+  large-sample Monte-Carlo reference), lives in :mod:`npml.experiments.rl_gradient`.
 * ``pg-learning`` (§2.1-2.2, eqs. 1-4): learning curves on the linear-quadratic oracle.
 * ``gibbs-exploration`` (§2.2.1, eq. 2): the exact value of the actions Gibbs exploration picks.
 * ``pg-gym`` (§2.2 on gymnasium tasks and the simulated WAM, peers): learning curves measured
@@ -26,13 +28,13 @@ MountainCar, and shortest-path values of a maze with a wall.  Experiments:
   and both new-point rules, its features inside kernel-based Q-iteration (and LSPI) on
   ``npml/Maze-v0``, against Euclidean features and the exact optimal value.
 
-Every compute function runs with one BLAS thread (see :func:`experiment` below).
+Every compute function runs with one BLAS thread (see
+:func:`npml.experiments._common_rl.experiment`).
 """
 
 from __future__ import annotations
 
 import copy
-import functools
 import json
 import os
 import time
@@ -51,31 +53,8 @@ from ..rl import (
     Transitions,
     batch_lstd,
 )
+from ._common_rl import _PG_ROWS, _pg_stats, _reinforce, experiment
 from ._registry import Comparison, Context, Result, Table
-from ._registry import experiment as _register
-
-
-def experiment(section: str, key: str, *, title: str, reproduces: str):
-    """:func:`~npml.experiments._registry.experiment`, computing with one BLAS thread.
-
-    Every matrix here is small (dictionaries of a few hundred, GPs on a few thousand
-    points): extra BLAS threads only spin, and on a loaded machine they made the section
-    many times slower (measured: ``--jobs 1`` at a load of 6, 148 s wall against 20 s).
-    """
-    register = _register(section, key, title=title, reproduces=reproduces)
-
-    def wrap(compute):
-        @functools.wraps(compute)
-        def single_threaded(ctx: Context):
-            from threadpoolctl import threadpool_limits
-
-            with threadpool_limits(1):
-                return compute(ctx)
-
-        return register(single_threaded)
-
-    return wrap
-
 
 _GAIN = np.array([[-1.0, -1.5]])
 _ACTION_STD = 0.1
@@ -651,24 +630,6 @@ def _(m: dict, ctx: Context) -> Result:
 # ============================================================================ §2.2.2
 _PG_GAIN = np.array([[-0.5, -0.5]])
 _PG_STD, _PG_H = 0.3, 30
-_PG_ROWS = {
-    "mc": "Monte-Carlo returns (eq. 3)",
-    "mc-mean": "Monte-Carlo, mean-return baseline",
-    "reinforce": "REINFORCE, path returns (BQ's like-for-like)",
-    "oracle": "exact Q at the sampled actions (eq. 4, ideal)",
-    "gp": "GP action values (eq. 4)",
-    "gp-cf": "GP action values, cross-fitted GP baseline",
-    "mc-cf": "Monte-Carlo, cross-fitted GP baseline",
-    "all-action": "all-action gradient, GP (npml's extension)",
-    "bq": "Bayesian quadrature, Model 1 (G&E 2007; extension)",
-}
-
-
-def _reinforce(policy, data: Transitions, discount: float) -> np.ndarray:
-    score = policy.log_prob_gradient(data.states, data.actions)
-    U = np.zeros((data.n_episodes, score.shape[1]))
-    np.add.at(U, data.episode_index(), score)
-    return (data.episode_returns(discount)[:, None] * U).mean(0)
 
 
 @experiment(
@@ -761,23 +722,6 @@ def _noise_share(task, noise, rng) -> float:
     ret = R @ (task.discount ** np.arange(_PG_H))
     noise_var = noise**2 * np.sum(task.discount ** (2 * np.arange(_PG_H)))
     return float(noise_var / (noise_var + ret.var()))
-
-
-def _pg_stats(G: np.ndarray, exact: np.ndarray, mc: np.ndarray) -> dict:
-    n2 = float(exact @ exact)
-    err = G - exact
-    cos = G @ exact / np.maximum(np.linalg.norm(G, axis=1), 1e-300) / np.sqrt(n2)
-    d = G - mc  # paired with the Monte-Carlo estimate of the same roll-outs
-    bias = G.mean(0) - exact
-    se = G.std(0, ddof=1) / np.sqrt(len(G)) if len(G) > 1 else np.full_like(exact, np.inf)
-    return {
-        "mse": float(np.mean((err**2).sum(1)) / n2),
-        "var": float(G.var(0).sum() / n2),
-        "bias": float(np.linalg.norm(bias) / np.sqrt(n2)),
-        "bias_z": float(np.max(np.abs(bias) / np.maximum(se, 1e-300))),
-        "paired": float(np.linalg.norm(d.mean(0)) / np.sqrt(n2)),
-        "angle": float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean()),
-    }
 
 
 @pg_variance.render
