@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..rl import GPPolicyGradient, Transitions
+from ._common_rl import _PG_ROWS, _pg_stats, _reinforce, experiment
 from ._registry import Comparison, Context, Result, Table
-from .rl import _PG_ROWS, _pg_stats, _reinforce, experiment
 
 #: estimator key -> label; pg-variance's rows less the exact-Q oracle (no closed form here),
 #: plus the reference's own estimator at the same number of roll-outs
@@ -295,7 +295,9 @@ def _(m: dict, ctx: Context) -> Result:
                     G, mc, ref, floor
                 )
         for k, label in _ROWS.items():
-            ax.loglog(episodes, [stats[(n, k)]["mse"] for n in episodes], "o-", label=label)
+            style = "s--" if k == "gp" else "o-"  # eq. (4) lies on eq. (3): dashed to show both
+            ax.loglog(episodes, [stats[(n, k)]["mse"] for n in episodes], style, label=label)
+        ax.axhline(1.0, color="0.5", lw=1, label="the zero vector's MSE (1)")
         ax.loglog(
             episodes,
             [v1 / n + floor for n in episodes],
@@ -392,11 +394,17 @@ def _(m: dict, ctx: Context) -> Result:
                 "the variance of eq. (3), beyond the spread over repetitions.",
                 if_differs="Eq. (4) as stated does not halve the variance of eq. (3) here"
                 + (
+                    f" (it lowers it by {100 * (1 - r_gp):.0f}%, beyond the spread over "
+                    "repetitions, but not by the factor the claim suggests)"
+                    if hi < 1
+                    else ""
+                )
+                + (
                     ": the GP's Q barely depends on the action (its action length scale is "
                     "many policy stds), so Q_GP(s, a) is close to V(s) and the score times "
                     "V(s) remains, which only a baseline removes."
                     if flat
-                    else " (the interval's upper end is above one half)."
+                    else "."
                 ),
             )
         )
@@ -412,11 +420,15 @@ def _(m: dict, ctx: Context) -> Result:
                 "gives a lower MSE than every Monte-Carlo estimate with a baseline tried.",
                 if_differs="A Monte-Carlo estimate with a simple baseline is at least as "
                 "accurate as every GP-based estimate here.",
+                note="The per-step baseline is the reference's estimator, but on batches "
+                "independent of the reference's episodes: the reference (unbiased) does not "
+                "favour it. An MSE of 1 is that of the zero vector.",
             )
         )
         # eq. (3)'s variance against its prediction v1 / n (the 1/n law), ddof 1
         ratios = [grads[(n, "mc")].var(0, ddof=1).sum() / (ref @ ref) * n / v1 for n in episodes]
         aa = stats[(nN, "all-action")]
+        n_better = sum(stats[(nN, k)]["mse"] < 1.0 for k in _ROWS)
         parts.append(
             f"{task} ({t['horizon']} steps, {t['n_params']} parameters; reference from "
             f"{n_ref} episodes, relative standard error {np.sqrt(floor):.3f}, MSE floor "
@@ -428,7 +440,12 @@ def _(m: dict, ctx: Context) -> Result:
             f"{stats[(nN, 'mc-step')]['mse']:.2f}, eq. (4) {stats[(nN, 'gp')]['mse']:.2f}, "
             f"cross-fitted GP baseline {stats[(nN, 'mc-cf')]['mse']:.2f}, all-action "
             f"{aa['mse']:.2f} (|bias| {aa['bias']:.2f} against {aa['bias_noise']:.2f} from "
-            f"noise alone), BQ {stats[(nN, 'bq')]['mse']:.2f}"
+            f"noise alone), BQ {stats[(nN, 'bq')]['mse']:.2f}; "
+            + (
+                f"{n_better} of {len(_ROWS)} estimators beat the zero vector (MSE 1)"
+                if n_better
+                else "no estimator beats the zero vector (MSE 1)"
+            )
         )
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
     return Result(
