@@ -30,6 +30,13 @@ _ROWS = {
     for k in ("mc", "mc-mean", "mc-step", "reinforce", "gp", "gp-cf", "mc-cf", "all-action", "bq")
 }
 
+_SHORT = {
+    "gp": "eq. (4)",
+    "gp-cf": "eq. (4) with a cross-fitted GP baseline",
+    "mc-cf": "eq. (3) with a cross-fitted GP baseline",
+    "all-action": "all-action",
+}
+
 #: task -> set-up: npml.rl.tasks key, horizon (steps), the hand-chosen mean action the
 #: fixed policy is fitted to, the box its features are fitted on, and whether episodes all
 #: last the horizon (then a vectorised environment collects them without bias)
@@ -311,9 +318,8 @@ def _(m: dict, ctx: Context) -> Result:
         ax.set_xlabel("roll-outs per estimate")
         ax.set_ylabel("MSE / ||reference gradient||²")
         ax.set_title(
-            f"{task}: {t['horizon']} steps, {t['n_params']} policy parameters, reference "
-            f"from {n_ref} episodes",
-            fontsize=9,
+            f"{task}: {t['horizon']} steps, {t['n_params']} parameters, reference {n_ref} episodes",
+            fontsize=8,
         )
         rows = []
         for n in episodes:
@@ -429,6 +435,15 @@ def _(m: dict, ctx: Context) -> Result:
         ratios = [grads[(n, "mc")].var(0, ddof=1).sum() / (ref @ ref) * n / v1 for n in episodes]
         aa = stats[(nN, "all-action")]
         n_better = sum(stats[(nN, k)]["mse"] < 1.0 for k in _ROWS)
+        # the squared bias's share of the MSE: |bias|^2 less what noise alone gives, per
+        # GP-based estimator (an estimate: it can come out negative, shown as 0)
+        gp_keys = ("gp", "gp-cf", "mc-cf", "all-action")
+        shares = {
+            k: max(stats[(nN, k)]["bias"] ** 2 - stats[(nN, k)]["bias_noise"] ** 2, 0.0)
+            / stats[(nN, k)]["mse"]
+            for k in gp_keys
+        }
+        dominated = [k for k in gp_keys if shares[k] > 0.5]
         parts.append(
             f"{task} ({t['horizon']} steps, {t['n_params']} parameters; reference from "
             f"{n_ref} episodes, relative standard error {np.sqrt(floor):.3f}, MSE floor "
@@ -445,6 +460,14 @@ def _(m: dict, ctx: Context) -> Result:
                 f"{n_better} of {len(_ROWS)} estimators beat the zero vector (MSE 1)"
                 if n_better
                 else "no estimator beats the zero vector (MSE 1)"
+            )
+            + "; squared bias (against the reference, less its noise level) as a share of "
+            "the MSE: "
+            + ", ".join(f"{_SHORT[k]} {100 * shares[k]:.0f}%" for k in gp_keys)
+            + (
+                f" (bias dominates: {', '.join(_SHORT[k] for k in dominated)})"
+                if dominated
+                else " (variance dominates every GP-based estimate)"
             )
         )
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
