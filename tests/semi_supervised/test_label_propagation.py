@@ -15,6 +15,7 @@ from npml.semi_supervised import (
     resolve_knn_algorithm,
     sparse_exact_cost,
 )
+from npml.semi_supervised._solvers import HAVE_NUMBA
 
 
 def _two_gaussians(rng, n=60):
@@ -531,6 +532,49 @@ def test_block_pcg_paths_agree_on_an_ill_conditioned_system(rng):
         G, it = block_pcg(A, B, A.diagonal(), 1e-11, 5000, reorder=reorder, compiled=compiled)
         assert 0 < it < 5000
         np.testing.assert_allclose(G, ref, rtol=1e-6, atol=1e-9)
+    if HAVE_NUMBA:  # SSOR (Eisenstat) on the off-diagonal form, 1, 3 and 5 (two chunks) columns
+        Woff = (sp.diags(A.diagonal()) - A).tocsr()
+        Woff.eliminate_zeros()
+        jacobi_its = block_pcg(A, B, A.diagonal(), 1e-11, 5000, preconditioner="jacobi")[1]
+        for cols in (slice(0, 1), slice(0, 3), slice(None)):
+            Bc = np.hstack([B, B[:, :2]])[:, cols]
+            refc = np.hstack([ref, ref[:, :2]])[:, cols]
+            G, it = block_pcg(
+                Woff, Bc, A.diagonal(), 1e-11, 5000, off_diagonal=True, preconditioner="ssor"
+            )
+            assert 0 < it < jacobi_its  # fewer iterations than Jacobi on the same system
+            np.testing.assert_allclose(G, refc, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the SSOR sweeps are compiled (numba)")
+@pytest.mark.parametrize("m", [1, 2, 4])
+def test_ssor_pcg_on_a_connectivity_graph_meets_the_true_residual(rng, m):
+    # 0/1 weights take the weight-free sweeps; the true residual |b - A x| must meet rtol
+    # (CG stops on the split residual C^-1 r, then checks r itself)
+    from npml.semi_supervised._ssor import ssor_pcg
+
+    X = rng.normal(size=(2000, 2))
+    W = knn_graph(X, 6)  # connectivity: all weights one
+    assert np.all(W.data == 1.0)
+    W.sort_indices()
+    d = np.asarray(W.sum(1)).ravel()
+    d[rng.choice(2000, 20, replace=False)] += 3.0  # grounded: SPD
+    B = rng.random((2000, m))
+    B[:, 0] = 0.0  # a zero column stays zero
+    for rtol in (1e-4, 1e-9):
+        G, rnorm, _ = ssor_pcg(W, B, d, rtol, 5000)
+        res = np.linalg.norm(B - (d[:, None] * G - W @ G), axis=0)
+        np.testing.assert_allclose(res, rnorm, rtol=1e-6, atol=1e-12)
+        assert (res <= rtol * np.linalg.norm(B, axis=0) + 1e-300).all()
+        np.testing.assert_array_equal(G[:, 0], 0.0)
+    Wt = W.copy()
+    Wt.data = Wt.data * 1.0000001  # the weighted sweeps: same solution up to that change
+    G2, _, _ = ssor_pcg(Wt, B, d, 1e-9, 5000)
+    np.testing.assert_allclose(G2, G, rtol=1e-4, atol=1e-8)
+    with pytest.raises(ValueError, match="preconditioner"):
+        from npml.semi_supervised._solvers import block_pcg
+
+        block_pcg(W, B, d, 1e-6, 100, preconditioner="sor")
 
 
 def _check_knn_graph_against_brute_force(X, W, k):

@@ -17,7 +17,13 @@ with scipy, 0.88 s here):
   expressions.  The sparse product itself stays scipy's ``csr_matvecs``: compiled
   row-major, column-major and weight-free (0/1 graph) versions were all measured slower.
 
-Without numba the same recurrence runs on scipy/numpy (same iterates up to rounding).
+For the label-propagation systems (``off_diagonal``, at most 4 columns) the preconditioner
+is symmetric SOR applied with Eisenstat's trick (``_ssor``): an iteration then costs two
+triangular sweeps that read the graph once, and there are 2.4x fewer of them (10^5-point
+swiss roll, 3 columns: 39 iterations and 0.27 s against Jacobi's 95 and 0.53 s; 10-D moons,
+one column: 31 and 0.15 s against 76 and 0.24 s).
+
+Without numba the Jacobi recurrence runs on scipy/numpy (same iterates up to rounding).
 Measured on the 99k-unknown system of 100k overlapping 10-D blobs
 (``make_blobs(centers=10, cluster_std=3)``, 10-NN graph, 1% labels): 61 iterations to a
 relative residual of 1e-6 (85 to 1e-9) with every label identical to the exact solve.
@@ -34,6 +40,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from sklearn.exceptions import ConvergenceWarning
+
+from ..utils import check_option
+from ._ssor import ssor_pcg
 
 try:
     from numba import njit
@@ -162,8 +171,9 @@ def block_pcg(
     reorder: bool | None = None,
     compiled: bool | None = None,
     off_diagonal: bool = False,
+    preconditioner: str = "auto",
 ) -> tuple[np.ndarray, int]:
-    """Jacobi-preconditioned conjugate gradients on all columns of ``B`` at once.
+    """Preconditioned conjugate gradients on all columns of ``B`` at once.
 
     Parameters
     ----------
@@ -185,15 +195,22 @@ def block_pcg(
         ``A`` is W of the system ``diag(diag) - W`` (a graph Laplacian-like matrix): the
         diagonal is applied in the compiled pass that follows each product, so the system
         matrix is never assembled (its assembly cost 0.05-0.1 s at 10^5 unknowns).
+    preconditioner : {"auto", "jacobi", "ssor"}, default="auto"
+        ``"ssor"``: symmetric SOR with Eisenstat's trick (``_ssor``; compiled,
+        ``off_diagonal`` only): 2.4x fewer iterations than Jacobi on k-NN graphs at the
+        cost of one product each.  ``"auto"``: SSOR where it applies and ``B`` has at most
+        4 columns (above that it was measured no faster: 10^5 blobs, 9 columns, 0.55-0.73 s
+        against Jacobi's 0.55-0.66 s), Jacobi otherwise.
 
     Returns
     -------
     X : ndarray of shape (n, m)
-        Started from the Jacobi step ``B / diag``.
+        Jacobi: started from the Jacobi step ``B / diag``; SSOR: from zero.
     n_iter : int
         Iterations run.  A ``ConvergenceWarning`` is issued when ``maxiter`` is reached
         before ``rtol``.
     """
+    preconditioner = check_option(preconditioner, "preconditioner", ("auto", "jacobi", "ssor"))
     A = sp.csr_matrix(A, dtype=np.float64)
     B = np.ascontiguousarray(B, dtype=np.float64)
     inv = 1.0 / np.asarray(diag, dtype=np.float64)
@@ -210,9 +227,19 @@ def block_pcg(
     A.sort_indices()  # neighbouring gathers in increasing address order
     bnorm = np.linalg.norm(B, axis=0)
     target2 = (rtol * bnorm) ** 2
-    solve = _pcg_numba if compiled else _pcg_numpy
-    shift = 1.0 / inv if off_diagonal else None  # after the renumbering
-    X, rnorm, it = solve(A, B, inv, target2, maxiter, shift)
+    if preconditioner == "auto":
+        preconditioner = "ssor" if compiled and off_diagonal and B.shape[1] <= 4 else "jacobi"
+    if preconditioner == "ssor":
+        if not (compiled and off_diagonal):
+            raise ValueError(
+                "preconditioner='ssor' needs the compiled path (numba) and off_diagonal=True; "
+                "use preconditioner='jacobi'."
+            )
+        X, rnorm, it = ssor_pcg(A, B, 1.0 / inv, rtol, maxiter)
+    else:
+        solve = _pcg_numba if compiled else _pcg_numpy
+        shift = 1.0 / inv if off_diagonal else None  # after the renumbering
+        X, rnorm, it = solve(A, B, inv, target2, maxiter, shift)
     if perm is not None:
         out = np.empty_like(X)
         out[perm] = X
