@@ -238,6 +238,43 @@ if HAVE_NUMBA:
         return changed
 
     @njit(cache=True, nogil=True)
+    def _try_insert(nd, ni, st, p, q, d, rnd):  # pragma: no cover - compiled
+        # Put q at distance d into row p's list unless it is not closer than the k-th or
+        # already there.  Returns 1 if inserted.
+        k = nd.shape[1]
+        if not d < nd[p, k - 1]:
+            return 0
+        for t in range(k):
+            if ni[p, t] == q:
+                return 0
+        t = k - 1
+        while t > 0 and nd[p, t - 1] > d:
+            nd[p, t] = nd[p, t - 1]
+            ni[p, t] = ni[p, t - 1]
+            st[p, t] = st[p, t - 1]
+            t -= 1
+        nd[p, t] = d
+        ni[p, t] = q
+        st[p, t] = rnd
+        return 1
+
+    @njit(cache=True, nogil=True)
+    def _offer_leaf(D, buf, nd, ni, st, leaf, m):  # pragma: no cover - compiled
+        # Every pair of the leaf's rows once: its distance is offered to both rows' lists
+        # (half the distances of offering each row the whole leaf).
+        for a in range(m - 1):
+            p = leaf[a]
+            _load(D, buf, p)
+            for b in range(a + 1, m):
+                q = leaf[b]
+                if p == q:
+                    continue
+                d = _dist(D, buf, p, q)
+                _try_insert(nd, ni, st, p, q, d, 0)
+                _try_insert(nd, ni, st, q, p, d, 0)
+            _unload(D, buf, p)
+
+    @njit(cache=True, nogil=True)
     def _forest(D, n, width, nd, ni, st, n_trees, leaf_size, seed, offer=True):  # pragma: no cover
         # n_trees random-projection trees; with offer, every row is offered the other rows
         # of its leaf.  Returns the row order of the last tree's leaves.
@@ -262,9 +299,7 @@ if HAVE_NUMBA:
                 m = hi - lo
                 if m <= leaf_size:
                     if offer:
-                        leaf = order[lo:hi]
-                        for a in range(m):
-                            _update_row(D, buf, nd, ni, st, 0, mark, leaf[a], leaf, m)
+                        _offer_leaf(D, buf, nd, ni, st, order[lo:hi], m)
                     continue
                 # hyperplane midway between two random rows of the node
                 a = order[lo + np.random.randint(m)]  # noqa: NPY002
@@ -433,7 +468,7 @@ def forest_knn(
 
         def rows(M):
             sq = np.asarray(M.multiply(M).sum(1), dtype=np.float64).ravel()
-            return (M.indptr.astype(np.int64), M.indices.astype(np.int64), M.data, sq)
+            return (M.indptr.astype(np.int64), M.indices.astype(np.int32), M.data, sq)
 
         D = rows(Xc)
     else:
