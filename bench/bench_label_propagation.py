@@ -6,13 +6,14 @@ and text-like sparse tf-idf rows; 1% of the points labelled, 10-NN graphs for bo
 libraries:
 
 * npml: ``LabelPropagation(n_neighbors=10)``, every other setting at its default (so
-  ``knn_algorithm="auto"``: exact search below 30k points or 6 features, NN-descent above;
+  ``knn_algorithm="auto"``: exact search below 30k points or 6 features, npml's
+  random-projection forest above (and for sparse rows whose exact search costs too much);
   closed form by sparse LU or block CG; one thread, ``n_jobs=None``);
 * scikit-learn: ``LabelPropagation(kernel="knn", n_neighbors=10)`` (defaults otherwise:
   ``max_iter=1000``, one thread).
 
 Each (kind, n) runs in its own subprocess, which first fits both on 2,000 points so that
-one-time JIT compilation (NN-descent's numba code, cached on disk) is not timed, then
+one-time JIT compilation (numba code, cached on disk) is not timed, then
 alternates the two libraries ``--repeats`` times (sizes above ``--repeat-max`` run once).
 Reported: median wall-clock and CPU seconds of each, the ratio of the medians
 (scikit-learn / npml), the accuracy on the unlabelled points of each, and, for npml, the
@@ -48,6 +49,19 @@ def _timed(fn):
     return out, time.perf_counter() - w, time.process_time() - c
 
 
+def _warm_solvers() -> None:
+    """Load (or compile) both CG preconditioners' numba code outside the timings.
+
+    The 2,000-point warm-up fit is solved by sparse LU, so it does not reach them."""
+    from npml.semi_supervised import knn_graph
+    from npml.semi_supervised._solvers import block_pcg
+
+    W = knn_graph(np.random.default_rng(0).normal(size=(300, 3)), 5)
+    d = np.asarray(W.sum(1)).ravel() + 1.0
+    for m, pre in ((1, "ssor"), (3, "ssor"), (9, "jacobi")):
+        block_pcg(W, np.ones((300, m)), d, 1e-6, 100, off_diagonal=True, preconditioner=pre)
+
+
 def run_one(kind: str, n: int, repeats: int) -> dict:
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.semi_supervised import LabelPropagation as SkLabelPropagation
@@ -69,7 +83,8 @@ def run_one(kind: str, n: int, repeats: int) -> dict:
     cost = sparse_exact_cost(X) if sparse else None
     search = resolve_knn_algorithm("auto", n, X.shape[1], sparse=sparse, exact_cost=cost)
     if search != "exact":
-        knn_graph(Xw, 10, algorithm="nn_descent")  # NN-descent's numba compilation
+        knn_graph(Xw, 10, algorithm=search)  # the search's numba compilation
+    _warm_solvers()
     SkLabelPropagation(kernel="knn", n_neighbors=10).fit(Xw, yw)
 
     def ours():

@@ -2345,6 +2345,7 @@ def _specs() -> list[Spec]:
                 "n_features": Int(3, low=1),
                 "sparse": Fixed(False, "a flag"),
                 "exact_cost": Real(1e4, 0.0),
+                "n_jobs": Int(1, low=1),
             },
         )
     )

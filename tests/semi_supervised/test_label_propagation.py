@@ -402,18 +402,22 @@ def test_callable_kernel_at_predict_time_follows_scikit_learn():
     np.testing.assert_allclose(P, theirs.predict_proba(X_new), atol=1e-6)
 
 
-def test_auto_picks_nn_descent_above_the_measured_size(monkeypatch):
+def test_auto_picks_an_approximate_search_above_the_measured_size(monkeypatch):
     pytest.importorskip("pynndescent")
     import npml.semi_supervised._graphs as graphs
 
-    assert graphs.resolve_knn_algorithm("auto", 10**5, 10) == "nn_descent"
+    one = "rp_forest" if graphs.HAVE_NUMBA else "nn_descent"
+    assert graphs.resolve_knn_algorithm("auto", 10**5, 10) == one
+    assert graphs.resolve_knn_algorithm("auto", 10**5, 10, n_jobs=2) == "nn_descent"
     assert graphs.resolve_knn_algorithm("auto", 10**5, 2) == "exact"  # low-D: the tree
     assert graphs.resolve_knn_algorithm("auto", 1000, 50) == "exact"
+    with pytest.raises(ValueError, match="n_jobs"):
+        graphs.resolve_knn_algorithm("auto", 10**5, 10, n_jobs=0)
     X, _, _ = _blobs_partial(1500)
     monkeypatch.setattr(graphs, "NN_DESCENT_MIN_SAMPLES", 1000)
     auto = knn_graph(X, 10, algorithm="auto", random_state=3)
-    nnd = knn_graph(X, 10, algorithm="nn_descent", random_state=3)
-    assert (auto != nnd).nnz == 0
+    same = knn_graph(X, 10, algorithm=one, random_state=3)
+    assert (auto != same).nnz == 0
 
 
 def test_n_jobs_gives_the_same_graph_and_model():
@@ -449,7 +453,7 @@ def test_auto_uses_an_approximate_search_for_large_sparse_input():
     large = "rp_forest" if graphs.HAVE_NUMBA else "nn_descent"
     assert graphs.resolve_knn_algorithm("auto", 20_000, 2000, sparse=True) == large
     assert graphs.resolve_knn_algorithm("auto", 5_000, 2000, sparse=True) == "exact"
-    assert graphs.resolve_knn_algorithm("auto", 10**5, 10) == "nn_descent"
+    assert graphs.resolve_knn_algorithm("auto", 10**5, 10) == large
     assert graphs.resolve_knn_algorithm("kd_tree", 10**6, 3) == "kd_tree"
 
 

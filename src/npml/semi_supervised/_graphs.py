@@ -6,9 +6,10 @@
   a compiled inverted-index scan (numba; without it scikit-learn's sparse brute force);
   approximate ones, for 10^5-10^6 points, from NN-descent (``pynndescent``, extra ``fast``)
   or npml's compiled random-projection forest (:mod:`._knn_forest`, numba).
-  ``algorithm="auto"`` picks NN-descent for large dense data and the forest for large
-  sparse data, where each was measured faster (see :data:`NN_DESCENT_MIN_SAMPLES` and
-  :data:`SPARSE_EXACT_MAX_COST`).
+  ``algorithm="auto"`` picks the forest for large data, dense or sparse, where it was
+  measured faster than NN-descent and the exact searches (see :data:`NN_DESCENT_MIN_SAMPLES`
+  and :data:`SPARSE_EXACT_MAX_COST`), and NN-descent when several threads are asked for
+  (the forest runs on one).
 * ``epsilon_graph``: all pairs closer than ``radius``.
 * ``rbf_graph``: the dense Gaussian affinity (8 n^2 bytes: for small data only).
 * ``affinity_matrix``: the ``kernel="knn" | "rbf" | callable`` switch shared by the
@@ -258,14 +259,25 @@ def resolve_knn_algorithm(
     *,
     sparse: bool = False,
     exact_cost: float | None = None,
+    n_jobs: int = 1,
 ) -> str:
     """The search that ``algorithm`` means for data of this size (``"auto"`` resolved).
 
     Returns ``algorithm`` itself unless it is ``"auto"``, which gives ``"exact"``,
-    ``"nn_descent"`` (dense rows; see :data:`NN_DESCENT_MIN_SAMPLES` and
-    :data:`NN_DESCENT_MIN_FEATURES`) or ``"rp_forest"`` (sparse rows whose exact search
-    would cost more than :data:`SPARSE_EXACT_MAX_COST`; without numba NN-descent from
+    ``"rp_forest"`` or ``"nn_descent"``: for dense rows from :data:`NN_DESCENT_MIN_SAMPLES`
+    points with :data:`NN_DESCENT_MIN_FEATURES` features, the forest on one thread and
+    NN-descent (pynndescent, multi-threaded) for ``n_jobs > 1`` or without numba; for
+    sparse rows the forest where the exact search would cost more than
+    :data:`SPARSE_EXACT_MAX_COST` (without numba NN-descent from
     :data:`NN_DESCENT_MIN_SAMPLES_SPARSE` rows).
+
+    Dense rows went to NN-descent until the forest's leaf distances were halved and its
+    SSOR-solved propagation made the graph most of the time: at 10^5 points (one thread,
+    ``bench/bench_knn_graph.py``) the forest took 1.20 s on 10-D moons (recall 0.972) and
+    1.46 s on 10-D blobs (0.921), against NN-descent's 1.44 s (0.989) and 1.83 s (0.964);
+    label propagation on either graph labelled the same share of points correctly (0.999).
+    Choose ``"nn_descent"`` where the neighbours themselves, not a classifier built on
+    them, must be found at the higher recall.
 
     Parameters
     ----------
@@ -277,10 +289,13 @@ def resolve_knn_algorithm(
         For sparse input, :func:`sparse_exact_cost` of the data: with numba installed the
         exact inverted-index search is kept while it is below ``SPARSE_EXACT_MAX_COST``.
         ``None`` falls back to the size rule ``NN_DESCENT_MIN_SAMPLES_SPARSE``.
+    n_jobs : int, default=1
+        Threads the search may use (after ``effective_n_jobs``), >= 1.
     """
     algorithm = check_option(algorithm, "algorithm", (*KNN_ALGORITHMS, "exact"))
     n_samples = check_int_arg(n_samples, "n_samples", low=1)
     n_features = check_int_arg(n_features, "n_features", low=1)
+    n_jobs = check_int_arg(n_jobs, "n_jobs", low=1)
     if exact_cost is not None:
         exact_cost = check_scalar_arg(exact_cost, "exact_cost", low=0.0)
     if algorithm != "auto":
@@ -293,11 +308,11 @@ def resolve_knn_algorithm(
         if not _have_pynndescent():
             return "exact"
         return "nn_descent" if n_samples >= NN_DESCENT_MIN_SAMPLES_SPARSE else "exact"
-    if not _have_pynndescent():
+    if n_samples < NN_DESCENT_MIN_SAMPLES or n_features < NN_DESCENT_MIN_FEATURES:
         return "exact"
-    if n_samples >= NN_DESCENT_MIN_SAMPLES and n_features >= NN_DESCENT_MIN_FEATURES:
-        return "nn_descent"
-    return "exact"
+    if HAVE_NUMBA and (n_jobs == 1 or not _have_pynndescent()):
+        return "rp_forest"
+    return "nn_descent" if _have_pynndescent() else "exact"
 
 
 def knn_graph(
@@ -325,12 +340,13 @@ def knn_graph(
         RBF width (> 0); ``None`` uses 1 / median squared edge length.
     algorithm : {"auto", "kd_tree", "ball_tree", "brute", "nn_descent", "rp_forest"}, \
 default="auto"
-        ``"auto"``: NN-descent (approximate) from ``NN_DESCENT_MIN_SAMPLES`` = 30,000 points
-        with at least ``NN_DESCENT_MIN_FEATURES`` = 6 features; the random-projection
-        forest (approximate, below) for sparse rows whose exact search would cost more than
-        ``SPARSE_EXACT_MAX_COST`` multiply-adds per row (:func:`sparse_exact_cost`; without
-        numba NN-descent from ``NN_DESCENT_MIN_SAMPLES_SPARSE`` = 10,000 rows), where each
-        was measured faster than exact search; otherwise exact
+        ``"auto"``: the random-projection forest (approximate, below) from
+        ``NN_DESCENT_MIN_SAMPLES`` = 30,000 points with at least ``NN_DESCENT_MIN_FEATURES``
+        = 6 features (NN-descent instead when ``n_jobs`` asks for several threads), and for
+        sparse rows whose exact search would cost more than ``SPARSE_EXACT_MAX_COST``
+        multiply-adds per row (:func:`sparse_exact_cost`; without numba NN-descent from
+        ``NN_DESCENT_MIN_SAMPLES_SPARSE`` = 10,000 rows), where each was measured faster
+        than exact search (:func:`resolve_knn_algorithm` has the numbers); otherwise exact
         search: scipy's ``cKDTree`` up to 16 dense features, the inverted-index scan for
         sparse rows (with numba), else scikit-learn's ``NearestNeighbors`` (blocked BLAS
         brute force).  ``"kd_tree"``, ``"ball_tree"`` and ``"brute"`` are passed to
@@ -367,7 +383,9 @@ default="auto"
         return sp.csr_matrix((n, n))
     sparse = sp.issparse(X)
     cost = sparse_exact_cost(X) if sparse and algorithm == "auto" else None
-    algorithm = resolve_knn_algorithm(algorithm, n, X.shape[1], sparse=sparse, exact_cost=cost)
+    algorithm = resolve_knn_algorithm(
+        algorithm, n, X.shape[1], sparse=sparse, exact_cost=cost, n_jobs=workers
+    )
     dist = None  # exact searches return float64 distances; NN-descent's are recomputed
     sq_dist = None
     if algorithm == "nn_descent" and n > 4 * (k + 1):

@@ -17,7 +17,14 @@ sparse rows its distance functions build new index arrays for every pair, and it
 10^5 tf-idf rows took 30.8 s, where this one scatters a row into a dense buffer once and
 sweeps the others' nonzeros (``bench/bench_knn_graph.py`` measures both, with the recall of
 the exact neighbours and the share of neighbours of the same class).  On dense data
-pynndescent keeps the higher recall for its time, and ``"auto"`` keeps it there.
+pynndescent finds more of the exact neighbours (10^5 10-D moons: 0.989 against 0.972;
+blobs: 0.964 against 0.921) but in 20-25% more time, and label propagation labels as many
+points correctly on either graph, so ``"auto"`` uses the forest there too on one thread.
+
+Where the time goes: each leaf's pairs are computed once and offered to both rows, and a
+dense leaf's rows are first copied side by side; the leaf stage is then bound by the
+cache misses of reaching each row's list (the leaves of every tree but the first are
+scattered in memory), so during the forest the round stamps are not touched (all 0).
 
 Tried and dropped: NN-descent's local join with shared heaps (every pair updates two
 heaps: 3x slower per distance than this exploration on 10^5 10-D points), and, for sparse
@@ -79,6 +86,14 @@ if HAVE_NUMBA:
 
     def _is_dense(D):
         return isinstance(D, types.Array)
+
+    def _dense_rows(D):  # True for a 2-D array of rows (callable in compiled code)
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    @overload(_dense_rows)
+    def _ol_dense_rows(D):  # pragma: no cover - compiled
+        dense = _is_dense(D)
+        return lambda D: dense
 
     @overload(_scatter)
     def _ol_scatter(D, buf, i, sign):  # pragma: no cover - compiled
@@ -248,31 +263,117 @@ if HAVE_NUMBA:
             if ni[p, t] == q:
                 return 0
         t = k - 1
-        while t > 0 and nd[p, t - 1] > d:
-            nd[p, t] = nd[p, t - 1]
-            ni[p, t] = ni[p, t - 1]
-            st[p, t] = st[p, t - 1]
-            t -= 1
+        if rnd == 0:  # the forest: every stamp is 0, so st is not touched (a cache miss)
+            while t > 0 and nd[p, t - 1] > d:
+                nd[p, t] = nd[p, t - 1]
+                ni[p, t] = ni[p, t - 1]
+                t -= 1
+        else:
+            while t > 0 and nd[p, t - 1] > d:
+                nd[p, t] = nd[p, t - 1]
+                ni[p, t] = ni[p, t - 1]
+                st[p, t] = st[p, t - 1]
+                t -= 1
+            st[p, t] = rnd
         nd[p, t] = d
         ni[p, t] = q
-        st[p, t] = rnd
         return 1
 
+    def _leaf_rows(D, C, order, lo, hi):  # C[r] = the data of row order[r], r in [lo, hi)
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _pair_dist(D, C, buf, order, ra, rb):  # distance of the rows at positions ra, rb
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _load_at(D, C, buf, order, ra):  # before _pair_dist(..., ra, rb)
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    def _unload_at(D, C, buf, order, ra):
+        raise NotImplementedError  # pragma: no cover - compiled only
+
+    # Dense rows of a leaf are first copied side by side (C, by position in the tree's
+    # order): the leaf's rows are scattered in memory, and with every row read m - 1 times
+    # the cache misses dominated the leaf distances.  Sparse rows are read in place.
+
+    @overload(_leaf_rows)
+    def _ol_leaf_rows(D, C, order, lo, hi):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, C, order, lo, hi):
+                for r in range(lo, hi):
+                    i = order[r]
+                    for t in range(D.shape[1]):
+                        C[r - lo, t] = D[i, t]
+
+        else:
+
+            def impl(D, C, order, lo, hi):
+                pass
+
+        return impl
+
+    @overload(_pair_dist)
+    def _ol_pair_dist(D, C, buf, order, ra, rb):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, C, buf, order, ra, rb):
+                s = 0.0
+                for t in range(C.shape[1]):
+                    e = C[ra, t] - C[rb, t]
+                    s += e * e
+                return s
+
+        else:
+
+            def impl(D, C, buf, order, ra, rb):
+                return _dist(D, buf, order[ra], order[rb])
+
+        return impl
+
+    @overload(_load_at)
+    def _ol_load_at(D, C, buf, order, ra):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, C, buf, order, ra):
+                pass
+
+        else:
+
+            def impl(D, C, buf, order, ra):
+                _load(D, buf, order[ra])
+
+        return impl
+
+    @overload(_unload_at)
+    def _ol_unload_at(D, C, buf, order, ra):  # pragma: no cover - compiled
+        if _is_dense(D):
+
+            def impl(D, C, buf, order, ra):
+                pass
+
+        else:
+
+            def impl(D, C, buf, order, ra):
+                _unload(D, buf, order[ra])
+
+        return impl
+
     @njit(cache=True, nogil=True)
-    def _offer_leaf(D, buf, nd, ni, st, leaf, m):  # pragma: no cover - compiled
+    def _offer_leaf(D, C, buf, nd, ni, st, leaf, m):  # pragma: no cover - compiled
         # Every pair of the leaf's rows once: its distance is offered to both rows' lists
         # (half the distances of offering each row the whole leaf).
+        _leaf_rows(D, C, leaf, 0, m)
         for a in range(m - 1):
             p = leaf[a]
-            _load(D, buf, p)
+            _load_at(D, C, buf, leaf, a)
             for b in range(a + 1, m):
                 q = leaf[b]
                 if p == q:
                     continue
-                d = _dist(D, buf, p, q)
+                d = _pair_dist(D, C, buf, leaf, a, b)
                 _try_insert(nd, ni, st, p, q, d, 0)
                 _try_insert(nd, ni, st, q, p, d, 0)
-            _unload(D, buf, p)
+            _unload_at(D, C, buf, leaf, a)
 
     @njit(cache=True, nogil=True)
     def _forest(D, n, width, nd, ni, st, n_trees, leaf_size, seed, offer=True):  # pragma: no cover
@@ -286,6 +387,7 @@ if HAVE_NUMBA:
         margin = np.empty(n)
         mark = np.full(n, -1, dtype=np.int64)
         stack = np.empty((2 * n + 2, 2), dtype=np.int64)
+        C = np.empty((leaf_size, width if _dense_rows(D) else 1))
         for _tree in range(n_trees):
             for i in range(n):
                 order[i] = i
@@ -299,7 +401,7 @@ if HAVE_NUMBA:
                 m = hi - lo
                 if m <= leaf_size:
                     if offer:
-                        _offer_leaf(D, buf, nd, ni, st, order[lo:hi], m)
+                        _offer_leaf(D, C, buf, nd, ni, st, order[lo:hi], m)
                     continue
                 # hyperplane midway between two random rows of the node
                 a = order[lo + np.random.randint(m)]  # noqa: NPY002
@@ -357,8 +459,8 @@ if HAVE_NUMBA:
         n, k = nd.shape
         buf = np.zeros(width)
         mark = np.full(n, -1, dtype=np.int64)
-        rev = np.empty((n, k), dtype=np.int64)
-        rev_st = np.empty((n, k), dtype=np.int64)
+        rev = np.empty((n, k), dtype=np.int32)
+        rev_st = np.empty((n, k), dtype=np.int32)
         n_rev = np.zeros(n, dtype=np.int64)
         cand = np.empty(k * k + k, dtype=np.int64)
         rounds = 0
@@ -477,12 +579,12 @@ def forest_knn(
     # Work in the order of one random-projection tree's leaves: rows that are near in space
     # are then near in memory, and the row reads hit the cache.
     nd = np.full((n, k), np.inf)
-    ni = np.full((n, k), -1, dtype=np.int64)
-    st = np.zeros((n, k), dtype=np.int64)
+    ni = np.full((n, k), -1, dtype=np.int32)
+    st = np.zeros((n, k), dtype=np.int32)
     perm = _forest(D, n, width, nd, ni, st, 1, leaf_size, seeds[0], False)
     D = rows(Xc[perm]) if sparse else D[perm]
     _forest(D, n, width, nd, ni, st, n_trees, leaf_size, seeds[1])
     rounds = _explore(D, width, nd, ni, st, max_iter, delta)
     inv = np.empty(n, dtype=np.int64)
     inv[perm] = np.arange(n)
-    return perm[ni[inv]], nd[inv], int(rounds)
+    return perm[ni[inv]].astype(np.int64), nd[inv], int(rounds)
