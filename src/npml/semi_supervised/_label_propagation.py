@@ -19,7 +19,8 @@ index the labelled and unlabelled points; Y_L holds one-hot labels.  Algorithm 2
 
 npml solves each closed form (``method="closed-form"``, default) as one symmetric positive
 definite system per graph component that holds several classes (see
-``harmonic_solution``), by sparse LU or Jacobi-preconditioned block CG (``_solvers``; for
+``harmonic_solution``), by sparse LU or preconditioned block CG (``_solvers``: symmetric SOR
+with Eisenstat's trick up to 4 class columns, Jacobi above; for
 T = P one class column fewer, since the rows of the solution sum to one), or
 runs Algorithm 2 (``method="iterative"``); tests check that each iteration converges to the
 closed form stated above.  Points in a connected component without any
@@ -163,7 +164,7 @@ def harmonic_solution(
         G = lu.solve(R)
     else:
         # A direct factorisation of a large k-NN Laplacian fills in badly; CG on the SPD
-        # block with the Jacobi preconditioner needs only sparse products of W_UU.
+        # block needs only sweeps over, or products with, W_UU (SSOR or Jacobi).
         def cg(rhs):
             return block_pcg(W_UU, rhs, a, _CG_RTOL, max_iter, reorder=False, off_diagonal=True)
 
