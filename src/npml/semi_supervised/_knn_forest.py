@@ -359,10 +359,13 @@ if HAVE_NUMBA:
         return impl
 
     @njit(cache=True, nogil=True)
-    def _offer_leaf(D, C, buf, nd, ni, st, leaf, m):  # pragma: no cover - compiled
+    def _offer_leaf(D, C, buf, nd, ni, st, kth, leaf, m):  # pragma: no cover - compiled
         # Every pair of the leaf's rows once: its distance is offered to both rows' lists
-        # (half the distances of offering each row the whole leaf).
+        # (half the distances of offering each row the whole leaf).  kth mirrors nd[:, -1]:
+        # the rejection test reads one compact array instead of each row's list (a cache
+        # miss per row of a scattered leaf); the lists are touched only to insert.
         _leaf_rows(D, C, leaf, 0, m)
+        k = nd.shape[1]
         for a in range(m - 1):
             p = leaf[a]
             _load_at(D, C, buf, leaf, a)
@@ -371,8 +374,10 @@ if HAVE_NUMBA:
                 if p == q:
                     continue
                 d = _pair_dist(D, C, buf, leaf, a, b)
-                _try_insert(nd, ni, st, p, q, d, 0)
-                _try_insert(nd, ni, st, q, p, d, 0)
+                if d < kth[p] and _try_insert(nd, ni, st, p, q, d, 0):
+                    kth[p] = nd[p, k - 1]
+                if d < kth[q] and _try_insert(nd, ni, st, q, p, d, 0):
+                    kth[q] = nd[q, k - 1]
             _unload_at(D, C, buf, leaf, a)
 
     @njit(cache=True, nogil=True)
@@ -388,6 +393,7 @@ if HAVE_NUMBA:
         mark = np.full(n, -1, dtype=np.int64)
         stack = np.empty((2 * n + 2, 2), dtype=np.int64)
         C = np.empty((leaf_size, width if _dense_rows(D) else 1))
+        kth = nd[:, nd.shape[1] - 1].copy()
         for _tree in range(n_trees):
             for i in range(n):
                 order[i] = i
@@ -401,7 +407,7 @@ if HAVE_NUMBA:
                 m = hi - lo
                 if m <= leaf_size:
                     if offer:
-                        _offer_leaf(D, C, buf, nd, ni, st, order[lo:hi], m)
+                        _offer_leaf(D, C, buf, nd, ni, st, kth, order[lo:hi], m)
                     continue
                 # hyperplane midway between two random rows of the node
                 a = order[lo + np.random.randint(m)]  # noqa: NPY002
