@@ -1,11 +1,21 @@
 """rl/pg-variance-gym: the Monte-Carlo reference against the closed-form gradient of the
-linear-quadratic task, and the experiment's metrics on its quick setting."""
+linear-quadratic task, the nested-roll-out oracle Q (its numpy simulators step for step
+against gymnasium, its Q against the closed form), and the metrics on the quick setting."""
 
 import numpy as np
 import pytest
 
 from npml.experiments import run_experiment
-from npml.experiments.rl_gradient import _ROWS, collect, fixed_policy, mc_reference
+from npml.experiments.rl_gradient import (
+    _ROWS,
+    _policy_mean,
+    _state_grid,
+    batch_simulator,
+    collect,
+    fixed_policy,
+    mc_reference,
+    nested_returns,
+)
 from npml.rl import LinearGaussianPolicy, LinearQuadraticTask, Transitions
 
 # a wide exploration std: the score's noise scales as 1 / std, so the reference is precise
@@ -67,6 +77,97 @@ def test_fixed_policy_is_the_task_class_and_deterministic():
         assert a.n_params == TASKS[key].make_policy().n_params
         np.testing.assert_array_equal(a.theta, b.theta)
         assert np.abs(a.theta).max() > 0  # not the zero (untrained) policy
+
+
+@pytest.mark.parametrize(
+    ("env_id", "task"),
+    [
+        ("npml/PendulumSwingUp-v0", "Pendulum-v1"),
+        ("MountainCarContinuous-v0", "MountainCarContinuous-v0"),
+    ],
+)
+def test_batch_simulator_matches_gymnasium_step_for_step(env_id, task):
+    # from the environment's own state, the numpy step reproduces gymnasium's next state,
+    # observation and termination bit for bit (the reward to 1e-14); the observation maps
+    # back to the state to float32 rounding
+    import gymnasium as gym
+
+    import npml.envs  # noqa: F401
+
+    policy = fixed_policy(task)
+    sim = batch_simulator(env_id)
+    env = gym.make(env_id, max_episode_steps=400).unwrapped
+    rng = np.random.default_rng(3)
+    X, A, Xn, O, R, T, obs_before = [], [], [], [], [], [], []
+    for ep in range(6):
+        obs, _ = env.reset(seed=ep)
+        for _ in range(400):
+            # wide noise: MountainCar's force is clipped often, both branches are checked
+            a = (policy.mean(obs[None].astype(float)) + 1.5 * rng.standard_normal((1, 1)))[0]
+            X.append(np.array(env.state, dtype=env.state.dtype))
+            obs_before.append(np.asarray(obs, float))
+            A.append(a)
+            obs, r, term, _, _ = env.step(a.astype(np.float32))
+            Xn.append(np.array(env.state))
+            O.append(np.asarray(obs, float))
+            R.append(r)
+            T.append(term)
+            if term:
+                break
+    env.close()
+    A, Xn, O, R, T = map(np.array, (A, Xn, O, R, T))
+    # MountainCar's reset state is float64 (later float32): step 0 is not float32 arithmetic
+    first = np.array([x.dtype == np.float64 for x in X]) & (task != "Pendulum-v1")
+    Xs = np.array([np.asarray(x, float) for x in X])
+    if task != "Pendulum-v1":
+        Xs = Xs.astype(np.float32)
+    got_X, got_O, got_R, got_T = sim.step(Xs, A)
+    keep = ~first
+    np.testing.assert_array_equal(np.asarray(got_X, float)[keep], Xn[keep].astype(float))
+    np.testing.assert_array_equal(got_O[keep], O[keep])
+    # the reward to the last bit but for rare one-ulp differences (gymnasium squares a
+    # scalar, numpy an array: x ** 2 through pow or a product); it does not feed back
+    np.testing.assert_allclose(got_R[keep], R[keep], rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(got_T, T)
+    np.testing.assert_allclose(got_O[first], O[first], atol=1e-6)
+    if task == "MountainCarContinuous-v0":
+        assert T.sum() >= 1 and first.sum() == 6  # a termination was checked too
+        assert np.mean(np.abs(A) > 1) > 0.1  # and the clipped force
+    # observation -> state: exact for MountainCar after step 0, float32 rounding otherwise
+    back = sim.state(np.array(obs_before))
+    if task == "Pendulum-v1":
+        dth = (back[:, 0] - Xs[:, 0] + np.pi) % (2 * np.pi) - np.pi
+        assert np.abs(dth).max() < 1e-6 and np.abs(back[:, 1] - Xs[:, 1]).max() < 1e-5
+    else:
+        np.testing.assert_array_equal(back[keep], Xs[keep])
+        assert np.abs(back[first] - Xs[first]).max() < 1e-7
+
+
+def test_policy_mean_for_many_states_is_the_policy_mean():
+    for task in ("Pendulum-v1", "MountainCarContinuous-v0"):
+        policy = fixed_policy(task)
+        S = _state_grid(task)
+        np.testing.assert_allclose(_policy_mean(policy)(S), policy.mean(S), rtol=1e-10, atol=1e-12)
+
+
+def test_nested_returns_match_the_closed_form_q_of_the_linear_quadratic_task():
+    # the oracle of the oracle: the nested Monte-Carlo Q through the numpy simulator of
+    # npml/LinearQuadratic-v0 against LinearQuadraticTask.action_value
+    task = LinearQuadraticTask()
+    policy = LinearGaussianPolicy(_K, 0.5)
+    sim = batch_simulator("npml/LinearQuadratic-v0")
+    rng = np.random.default_rng(2)
+    S = rng.standard_normal((6, 2))
+    A = rng.standard_normal((6, 1))
+    steps = np.array([0, 5, 12, 20, 28, 29])
+    R = nested_returns(
+        sim, policy, S, A, steps, horizon=_H, discount=task.discount, n_rollouts=3000, rng=rng
+    )
+    exact = task.action_value(S, A, steps, _K, horizon=_H, action_std=0.5)
+    z = (R.mean(1) - exact)[:-1] / (R[:-1].std(1, ddof=1) / np.sqrt(R.shape[1]))
+    assert np.all(np.abs(z) < 4.0), z
+    # the last step has no future: Q is the reward itself, without noise
+    np.testing.assert_allclose(R[-1], exact[-1], rtol=1e-12)
 
 
 @pytest.fixture(scope="module")

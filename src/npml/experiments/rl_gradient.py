@@ -113,6 +113,213 @@ def collect(env_id: str, horizon: int, policy, n_episodes: int, rng, *, fixed_le
         env.close()
 
 
+# ---------------------------------------------------------------------------- the oracle
+# Eq. (4) with the exact Q needs Q(s_t, a_t) at every sampled pair of a batch: K nested
+# roll-outs from that very state, the action a_t first, then the fixed policy to the
+# horizon.  That is n H K (H + 1) / 2 environment steps per batch, so the dynamics are
+# stepped here in numpy, all nested roll-outs of a batch together, with gymnasium's own
+# arithmetic (float32 actions; MountainCar's float32 state): checked step for step against
+# the gymnasium environments in the tests.
+
+
+class _PendulumSim:
+    """Pendulum-v1 (and npml/PendulumSwingUp-v0) dynamics on many states at once.
+
+    The state is ``(theta, theta_dot)`` (float64, as gymnasium keeps it); the observation
+    ``(cos theta, sin theta, theta_dot)`` in float32 maps back to it to float32 rounding
+    (``theta = atan2(sin, cos)``, modulo 2 pi, which the dynamics do not see: about 1e-7 rad
+    and 1e-6 rad/s).
+    """
+
+    def __init__(self, env):
+        u = env.unwrapped
+        self.g, self.m, self.l, self.dt = u.g, u.m, u.l, u.dt
+        self.max_speed, self.max_torque = u.max_speed, u.max_torque
+
+    @staticmethod
+    def state(S: np.ndarray) -> np.ndarray:
+        S = np.asarray(S, float)
+        return np.c_[np.arctan2(S[:, 1], S[:, 0]), S[:, 2]]
+
+    @staticmethod
+    def observe(X: np.ndarray) -> np.ndarray:
+        th = X[:, 0]
+        obs = np.stack([np.cos(th), np.sin(th), X[:, 1]], 1).astype(np.float32)
+        return obs.astype(float)
+
+    def step(self, X, A, rng=None):
+        th, thdot = X[:, 0], X[:, 1]
+        u = np.clip(np.asarray(A)[:, 0].astype(np.float32), -self.max_torque, self.max_torque)
+        g, m, l, dt = self.g, self.m, self.l, self.dt
+        costs = ((th + np.pi) % (2 * np.pi) - np.pi) ** 2 + 0.1 * thdot**2 + 0.001 * (u**2)
+        newthdot = thdot + (3 * g / (2 * l) * np.sin(th) + 3.0 / (m * l**2) * u) * dt
+        newthdot = np.clip(newthdot, -self.max_speed, self.max_speed)
+        Xn = np.stack([th + newthdot * dt, newthdot], 1)
+        return Xn, self.observe(Xn), -np.asarray(costs, float), np.zeros(len(X), bool)
+
+
+class _MountainCarSim:
+    """MountainCarContinuous-v0 dynamics on many states at once, in gymnasium's float32.
+
+    The state is the observation ``(position, velocity)`` (float32 after the first step;
+    the reset state is float64, so at step 0 the observation rounds it, by at most 3e-8).
+    Gymnasium's scalar code mixes float32 and Python floats: a clipped force is a Python
+    float, so its term is summed in float64 before rounding; an unclipped one in float32.
+    """
+
+    def __init__(self, env):
+        u = env.unwrapped
+        self.lo_a, self.hi_a = u.min_action, u.max_action
+        self.lo_x, self.hi_x, self.max_speed = u.min_position, u.max_position, u.max_speed
+        self.goal_x, self.goal_v, self.power = u.goal_position, u.goal_velocity, u.power
+
+    @staticmethod
+    def state(S: np.ndarray) -> np.ndarray:
+        return np.asarray(S, float).astype(np.float32)
+
+    @staticmethod
+    def observe(X: np.ndarray) -> np.ndarray:
+        return X.astype(float)
+
+    def step(self, X, A, rng=None):
+        pos, vel = X[:, 0], X[:, 1]
+        a = np.asarray(A)[:, 0].astype(np.float32)
+        hill = 0.0025 * np.cos((3 * pos).astype(float))
+        clipped = (a < self.lo_a) | (a > self.hi_a)
+        free = a * self.power - hill.astype(np.float32)
+        bound = (np.where(a > self.hi_a, self.hi_a, self.lo_a) * self.power - hill).astype(
+            np.float32
+        )
+        vel = np.clip(vel + np.where(clipped, bound, free), -self.max_speed, self.max_speed)
+        pos = np.clip(pos + vel, self.lo_x, self.hi_x)
+        vel = np.where((pos == np.float32(self.lo_x)) & (vel < 0), np.float32(0), vel)
+        term = (pos >= self.goal_x) & (vel >= self.goal_v)
+        reward = np.where(term, 100.0, 0.0) - a.astype(float) ** 2 * 0.1
+        Xn = np.stack([pos, vel], 1).astype(np.float32)
+        return Xn, self.observe(Xn), reward, term
+
+
+class _LinearQuadraticSim:
+    """npml/LinearQuadratic-v0 on many states at once (the state is the observation)."""
+
+    def __init__(self, env):
+        self.task = env.unwrapped.task
+        self.bound = np.asarray(env.unwrapped.action_space.high, float)
+
+    @staticmethod
+    def state(S: np.ndarray) -> np.ndarray:
+        return np.array(S, float)
+
+    @staticmethod
+    def observe(X: np.ndarray) -> np.ndarray:
+        return X
+
+    def step(self, X, A, rng):
+        t = self.task
+        a = np.clip(np.asarray(A, float), -self.bound, self.bound)
+        r = -(np.einsum("ni,ij,nj->n", X, t.Q, X) + np.einsum("ni,ij,nj->n", a, t.R, a))
+        if t.reward_noise_std:
+            r = r + t.reward_noise_std * rng.standard_normal(len(X))
+        Xn = X @ t.A.T + a @ t.B.T + t.noise_std * rng.standard_normal(X.shape)
+        return Xn, Xn, r, np.zeros(len(X), bool)
+
+
+def batch_simulator(env_id: str):
+    """The numpy simulator of ``env_id`` (Pendulum, MountainCarContinuous, LinearQuadratic)."""
+    import gymnasium as gym
+
+    import npml.envs  # noqa: F401  (registers npml/...)
+
+    env = gym.make(env_id)
+    try:
+        name = type(env.unwrapped).__name__
+        sims = {
+            "PendulumEnv": _PendulumSim,
+            "PendulumSwingUpEnv": _PendulumSim,
+            "Continuous_MountainCarEnv": _MountainCarSim,
+            "LinearQuadraticEnv": _LinearQuadraticSim,
+        }
+        if name not in sims:
+            raise ValueError(f"no batch simulator for {env_id!r} ({name})")
+        return sims[name](env)
+    finally:
+        env.close()
+
+
+def _policy_mean(policy):
+    """``policy.mean`` for many states: for RBF features through one matrix product (the
+    squared distances expanded), in blocks; otherwise ``policy.mean`` itself."""
+    from ..rl import LinearGaussianPolicy, RBFFeatures
+
+    f = getattr(policy, "features", None)
+    if not (isinstance(policy, LinearGaussianPolicy) and isinstance(f, RBFFeatures)) or (
+        f.normalize
+    ):
+        return policy.mean
+    C = f.centers / f.widths
+    c2 = (C**2).sum(1)
+    m = C.shape[0]
+    W = policy.gain[:, :m].T
+    b = policy.gain[:, m] if f.bias else 0.0
+
+    def mean(S):
+        out = np.empty((len(S), policy.gain.shape[0]))
+        for i in range(0, len(S), 8192):
+            Z = S[i : i + 8192] / f.widths
+            d2 = np.maximum((Z**2).sum(1)[:, None] - 2.0 * Z @ C.T + c2, 0.0)
+            out[i : i + 8192] = np.exp(-0.5 * d2) @ W + b
+        return out
+
+    return mean
+
+
+def nested_returns(
+    sim, policy, S, A, steps, *, horizon: int, discount: float, n_rollouts: int, rng
+) -> np.ndarray:
+    """Discounted returns of ``n_rollouts`` roll-outs from each pair ``(s_t, a_t)`` at step t.
+
+    Each roll-out restores the state of observation ``s_t``, applies ``a_t``, then follows
+    ``policy`` (its own exploration noise) for the remaining steps ``t+1 .. horizon-1`` or
+    until the task terminates: ``sum_{j >= 0} discount^j r_{t+j}``, whose mean is ``Q_t(s_t,
+    a_t)`` as the estimators' returns-to-go discount it.
+
+    Returns
+    -------
+    R : ndarray of shape (n, n_rollouts)
+    """
+    S = np.asarray(S, float)
+    A = np.asarray(A, float).reshape(len(S), -1)
+    steps = np.asarray(steps, int)
+    if steps.size and (steps.min() < 0 or steps.max() >= horizon):
+        raise ValueError(f"steps must lie in [0, horizon={horizon}).")
+    K = int(n_rollouts)
+    X0 = sim.state(S)
+    mean = _policy_mean(policy)
+    pair = np.repeat(np.arange(len(S)), K)
+    start = steps[pair]
+    out = np.zeros(len(pair))
+    X, obs = X0[:0], np.zeros((0, S.shape[1]))
+    who, disc = np.zeros(0, int), np.zeros(0)
+    for tau in range(horizon):
+        new = np.flatnonzero(start == tau)
+        act = np.zeros((0, A.shape[1]))
+        if len(obs):
+            act = mean(obs) + policy._std_for(len(obs), None) * rng.standard_normal(
+                (len(obs), A.shape[1])
+            )
+        X = np.concatenate([X, X0[pair[new]]])
+        act = np.concatenate([act, A[pair[new]]])
+        who, disc = np.r_[who, new], np.r_[disc, np.ones(len(new))]
+        if not len(who):
+            continue
+        X, obs, r, term = sim.step(X, act, rng)
+        out[who] += disc * r
+        disc = disc * discount
+        keep = ~term
+        X, obs, who, disc = X[keep], obs[keep], who[keep], disc[keep]
+    return out.reshape(len(S), K)
+
+
 def _step_baseline(data: Transitions, G: np.ndarray, fold: np.ndarray) -> np.ndarray:
     """Per-step mean of the returns-to-go of the *other* fold's episodes (0 where none)."""
     step = data.step
