@@ -147,7 +147,9 @@ def test_policy_mean_for_many_states_is_the_policy_mean():
     for task in ("Pendulum-v1", "MountainCarContinuous-v0"):
         policy = fixed_policy(task)
         S = _state_grid(task)
-        np.testing.assert_allclose(_policy_mean(policy)(S), policy.mean(S), rtol=1e-10, atol=1e-12)
+        fast = _policy_mean(policy)
+        assert fast != policy.mean  # the grid's factorised path
+        np.testing.assert_allclose(fast(S), policy.mean(S), rtol=1e-10, atol=1e-12)
 
 
 def test_nested_returns_match_the_closed_form_q_of_the_linear_quadratic_task():
@@ -193,6 +195,17 @@ def test_pg_variance_gym_quick_metrics(quick):
         var = {k: G[k].var(0).sum() for k in G}
         assert var["mc-cf"] < 0.5 * var["mc"]
         assert var["all-action"] < 0.5 * var["mc"]
-    assert len(result.comparisons) == 2 * len(m["tasks"])
+        # the oracle rows: eq. (4) with the nested Monte-Carlo Q, at the oracle roll-out
+        # counts only; the variant's GP cannot go flat in the action
+        with_oracle = [c for c in t["cells"] if "oracle" in c]
+        assert [c["episodes"] for c in with_oracle] == m["oracle_episodes"]
+        for cell in with_oracle:
+            O = {k: np.asarray(v) for k, v in cell["oracle"].items()}
+            assert set(O) == {f"oracle-mc-{k}" for k in m["oracle_k"]} | {"noise"}
+            assert all(O[k].shape == (m["reps"], t["n_params"]) for k in O if k != "noise")
+            assert O["noise"].shape == (m["reps"],) and np.all(O["noise"] > 0)
+            assert all(np.all(np.isfinite(g)) for g in O.values())
+        assert t["length_scales_a1"][-1] <= 1.0 + 1e-9
+    assert len(result.comparisons) == 3 * len(m["tasks"])
     assert len(result.tables) == len(m["tasks"])
     assert "pg_variance_gym" in result.figures

@@ -11,6 +11,15 @@ the episodes (independent of each episode's actions, so unbiased), from thousand
 episodes; its own standard error comes from batch means and is shown on the page as the
 floor it puts under every measured MSE.  :func:`mc_reference` is checked against the
 closed-form gradient of :class:`~npml.rl.LinearQuadraticTask` in the tests.
+
+A negative finding must survive its own oracle, so beside eq. (4) with the fitted GP stand
+eq. (4) with the exact Q -- :func:`nested_returns`: K nested roll-outs from each sampled
+(state, action) pair of the batch, through numpy copies of the environments' dynamics
+(:func:`batch_simulator`, checked step for step against gymnasium, and against the closed
+form of the linear-quadratic task) -- with its 1/K noise subtracted for the K -> infinity
+limit, and the obvious variant: the GP's action length scale bounded by one policy std, so
+that Q_GP cannot ignore the action.  The verdict on eq. (4) reads the oracle: where even the
+exact Q does not (nearly) halve eq. (3)'s variance, the task cannot show the effect.
 """
 
 from __future__ import annotations
@@ -21,17 +30,41 @@ from ..rl import GPPolicyGradient, Transitions
 from ._common_rl import _PG_ROWS, _pg_stats, _reinforce, experiment
 from ._registry import Comparison, Context, Result, Table
 
-#: estimator key -> label; pg-variance's rows less the exact-Q oracle (no closed form here),
-#: plus the reference's own estimator at the same number of roll-outs
-_ROWS = {
-    k: _PG_ROWS.get(
-        k, "Monte-Carlo, cross-fitted per-step mean baseline (the reference's estimator)"
-    )
-    for k in ("mc", "mc-mean", "mc-step", "reinforce", "gp", "gp-cf", "mc-cf", "all-action", "bq")
+_EXTRA_ROWS = {
+    "mc-step": "Monte-Carlo, cross-fitted per-step mean baseline (the reference's estimator)",
+    "gp-a1": "GP action values, action length scale at most 1 policy std (eq. 4, variant)",
 }
+
+#: estimator key -> label, computed at every roll-out count: pg-variance's rows less the
+#: closed-form oracle (none here), plus the reference's own estimator at the same number of
+#: roll-outs and eq. (4) with a GP that cannot ignore the action
+_ROWS = {
+    k: _PG_ROWS.get(k) or _EXTRA_ROWS[k]
+    for k in (
+        "mc",
+        "mc-mean",
+        "mc-step",
+        "reinforce",
+        "gp",
+        "gp-a1",
+        "gp-cf",
+        "mc-cf",
+        "all-action",
+        "bq",
+    )
+}
+
+#: nested roll-outs per (state, action) pair of the oracle rows: the first K of the largest
+#: number's roll-outs make each smaller row, so the rows share their noise
+_ORACLE_K = (4, 16)
+_ORACLE_ROWS = {
+    f"oracle-mc-{k}": f"exact Q by {k} nested roll-outs per pair (eq. 4, ideal)" for k in _ORACLE_K
+}
+_ORACLE_INF = "exact Q, nested noise subtracted (K → ∞; variance only)"
 
 _SHORT = {
     "gp": "eq. (4)",
+    "gp-a1": "eq. (4), action length scale ≤ 1 std",
     "gp-cf": "eq. (4) with a cross-fitted GP baseline",
     "mc-cf": "eq. (3) with a cross-fitted GP baseline",
     "all-action": "all-action",
@@ -246,9 +279,20 @@ def batch_simulator(env_id: str):
         env.close()
 
 
+def _grid_axes(centers: np.ndarray) -> list[np.ndarray] | None:
+    """The axes of ``centers`` if they are a full grid in ``meshgrid(indexing="ij")``
+    order (as :meth:`RBFFeatures.grid` lays them), else None."""
+    axes = [np.unique(centers[:, d]) for d in range(centers.shape[1])]
+    if np.prod([len(a) for a in axes]) != len(centers):
+        return None
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, centers.shape[1])
+    return axes if np.array_equal(grid, centers) else None
+
+
 def _policy_mean(policy):
-    """``policy.mean`` for many states: for RBF features through one matrix product (the
-    squared distances expanded), in blocks; otherwise ``policy.mean`` itself."""
+    """``policy.mean`` for many states.  For RBF features on a grid the Gaussian factorises
+    over the state dimensions, so the mean is contracted one axis at a time (a few
+    exponentials per dimension instead of one per centre); otherwise ``policy.mean``."""
     from ..rl import LinearGaussianPolicy, RBFFeatures
 
     f = getattr(policy, "features", None)
@@ -256,18 +300,26 @@ def _policy_mean(policy):
         f.normalize
     ):
         return policy.mean
-    C = f.centers / f.widths
-    c2 = (C**2).sum(1)
-    m = C.shape[0]
-    W = policy.gain[:, :m].T
-    b = policy.gain[:, m] if f.bias else 0.0
+    axes = _grid_axes(f.centers)
+    if axes is None:
+        return policy.mean
+    m = f.centers.shape[0]
+    shape = [len(a) for a in axes]
+    W = [policy.gain[k, :m].reshape(shape) for k in range(policy.gain.shape[0])]
+    b = policy.gain[:, m] if f.bias else np.zeros(policy.gain.shape[0])
 
     def mean(S):
-        out = np.empty((len(S), policy.gain.shape[0]))
-        for i in range(0, len(S), 8192):
-            Z = S[i : i + 8192] / f.widths
-            d2 = np.maximum((Z**2).sum(1)[:, None] - 2.0 * Z @ C.T + c2, 0.0)
-            out[i : i + 8192] = np.exp(-0.5 * d2) @ W + b
+        S = np.asarray(S, float)
+        E = [
+            np.exp(-0.5 * ((S[:, d, None] - a[None, :]) / f.widths[d]) ** 2)
+            for d, a in enumerate(axes)
+        ]
+        out = np.empty((len(S), len(W)))
+        for k, Wk in enumerate(W):
+            T = E[-1] @ Wk.reshape(-1, shape[-1]).T  # (n, n_1 ... n_{D-1})
+            for d in range(len(axes) - 2, -1, -1):
+                T = np.einsum("nrk,nk->nr", T.reshape(len(S), -1, shape[d]), E[d])
+            out[:, k] = T[:, 0] + b[k]
         return out
 
     return mean
@@ -381,17 +433,69 @@ def mc_reference(policy, data: Transitions, discount: float, n_batches: int = 20
     }
 
 
-def _estimators(discount: float, reg) -> dict:
+def _estimators(discount: float, reg, reg_a1) -> dict:
     g = discount
     return {
         "mc": GPPolicyGradient("mc", discount=g),
         "mc-mean": GPPolicyGradient("mc", baseline="mean", discount=g),
         "gp": GPPolicyGradient("gp", regressor=reg, discount=g),
+        "gp-a1": GPPolicyGradient("gp", regressor=reg_a1, discount=g),
         "gp-cf": GPPolicyGradient("gp", baseline="crossfit", regressor=reg, discount=g),
         "mc-cf": GPPolicyGradient("mc", baseline="crossfit", regressor=reg, discount=g),
         "all-action": GPPolicyGradient("all-action", regressor=reg, discount=g),
         "bq": GPPolicyGradient("bq", discount=g),
     }
+
+
+def _a1_regressor(n_states: int, n_actions: int, random_state: int):
+    """:meth:`GPPolicyGradient.default_regressor` with the action length scales bounded by
+    one policy std instead of ten (so the fit cannot make Q_GP flat in the action)."""
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
+
+    from ..gaussian_process import SparseOnlineGPRegressor
+
+    bounds = np.array([(1e-2, 1e2)] * n_states + [(0.3, 1.0)] * n_actions)
+    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
+        np.r_[np.ones(n_states), 0.7 * np.ones(n_actions)], length_scale_bounds=bounds
+    )
+    return SparseOnlineGPRegressor(
+        kernel,
+        alpha=0.1,
+        capacity=200,
+        tol=1e-3,
+        optimizer="fmin_l_bfgs_b",
+        n_optimizer_samples=200,
+        random_state=random_state,
+    )
+
+
+def _sparse_copy(fit: GPPolicyGradient):
+    """The sparse on-line GP (150 basis vectors) with the hyperparameters ``fit`` learned."""
+    from ..gaussian_process import SparseOnlineGPRegressor
+
+    return SparseOnlineGPRegressor(
+        fit.q_model_.kernel_, alpha=fit.q_model_.noise_variance_, capacity=150, tol=1e-3
+    )
+
+
+def oracle_gradients(policy, data: Transitions, returns: np.ndarray, discount: float) -> dict:
+    """Eq. (4) with the nested Monte-Carlo Q of each pair, for each K of :data:`_ORACLE_K`.
+
+    ``returns`` (n, max K) are :func:`nested_returns` of the batch's pairs.  Besides the
+    gradients, ``noise``: the nested noise's contribution to the estimate's covariance
+    trace at K = 1, ``sum_i (gamma^t_i |score_i|)^2 s_i^2 / N^2`` with ``s_i^2`` the
+    spread of pair i's nested returns (unbiased for it; at K it is this / K, since the
+    pairs' noises are independent and of mean zero given the batch).
+    """
+    out = {}
+    for k in _ORACLE_K:
+        Q = returns[:, :k].mean(1)
+        est = GPPolicyGradient("oracle", q_function=lambda S, A, t, Q=Q: Q, discount=discount)
+        out[f"oracle-mc-{k}"] = est.gradient(policy, data)
+    score = policy.log_prob_gradient(data.states, data.actions)
+    w2 = data.step_discounts(discount) ** 2 * (score**2).sum(1)
+    out["noise"] = float(w2 @ returns.var(1, ddof=1) / data.n_episodes**2)
+    return out
 
 
 @experiment(
@@ -403,17 +507,25 @@ def _estimators(discount: float, reg) -> dict:
     "error, angle, variance and paired bias of Monte-Carlo, GP action-value, GP-baseline, "
     "all-action and Bayesian-quadrature gradient estimates of a fixed policy on gymnasium's "
     "Pendulum (swing-up from the bottom) and MountainCarContinuous, by number of roll-outs, "
-    "against eq. (3) from thousands of episodes.",
+    "against eq. (3) from thousands of episodes; eq. (4) with the exact Q by nested "
+    "roll-outs (the oracle) and with the GP's action length scale bounded by one std.",
 )
 def pg_variance_gym(ctx: Context) -> dict:
-    from ..gaussian_process import SparseOnlineGPRegressor
     from ..rl.tasks import TASKS
 
     episodes = [5, 20] if ctx.quick else [5, 10, 20, 40]
     reps = 3 if ctx.quick else 12
     n_ref = 400 if ctx.quick else 4000
     n_pilot = 10 if ctx.quick else 20
-    out = {"episodes": episodes, "reps": reps, "tasks": {}}
+    # the oracle rows' roll-out counts: n H K (H + 1) / 2 simulated steps per batch
+    oracle_episodes = [5] if ctx.quick else [5, 20]
+    out = {
+        "episodes": episodes,
+        "reps": reps,
+        "oracle_episodes": oracle_episodes,
+        "oracle_k": list(_ORACLE_K),
+        "tasks": {},
+    }
     for task in ctx.progress(list(_TASKS), "tasks"):
         spec = _TASKS[task]
         setup = TASKS[spec["setup"]]
@@ -427,23 +539,49 @@ def pg_variance_gym(ctx: Context) -> dict:
 
         ref_data = run(n_ref, f"{task}-reference")
         ref = mc_reference(policy, ref_data, g)
-        # GP hyperparameters by marginal likelihood once per task, on a pilot batch
+        # GP hyperparameters by marginal likelihood once per task, on a pilot batch; the
+        # variant's GP on the same batch with the action length scale bounded by 1 std
+        pilot = run(n_pilot, f"{task}-pilot")
         fit = GPPolicyGradient("gp", discount=g, random_state=ctx.seed_for(f"{task}-gp"))
-        fit.gradient(policy, run(n_pilot, f"{task}-pilot"))
-        reg = SparseOnlineGPRegressor(
-            fit.q_model_.kernel_, alpha=fit.q_model_.noise_variance_, capacity=150, tol=1e-3
+        fit.gradient(policy, pilot)
+        fit_a1 = GPPolicyGradient(
+            "gp",
+            regressor=_a1_regressor(
+                pilot.states.shape[1], policy.n_actions, ctx.seed_for(f"{task}-gp")
+            ),
+            discount=g,
         )
-        ests = _estimators(g, reg)
+        fit_a1.gradient(policy, pilot)
+        ests = _estimators(g, _sparse_copy(fit), _sparse_copy(fit_a1))
+        sim = batch_simulator(setup.env_id)
         cells = []
         for n in ctx.progress(episodes, f"{task} roll-outs"):
             grads = {k: [] for k in _ROWS}
+            oracle = {k: [] for k in [*_ORACLE_ROWS, "noise"]} if n in oracle_episodes else None
             for rep in range(reps):
                 data = run(n, f"{task}-{n}-{rep}")
                 for k, est in ests.items():
                     grads[k].append(est.gradient(policy, data))
                 grads["reinforce"].append(_reinforce(policy, data, g))
                 grads["mc-step"].append(episode_contributions(policy, data, g).mean(0))
-            cells.append({"episodes": n, "grads": {k: np.array(v) for k, v in grads.items()}})
+                if oracle is not None:
+                    R = nested_returns(
+                        sim,
+                        policy,
+                        data.states,
+                        data.actions,
+                        data.step,
+                        horizon=H,
+                        discount=g,
+                        n_rollouts=max(_ORACLE_K),
+                        rng=ctx.rng(f"{task}-{n}-{rep}-oracle"),
+                    )
+                    for k, v in oracle_gradients(policy, data, R, g).items():
+                        oracle[k].append(v)
+            cell = {"episodes": n, "grads": {k: np.array(v) for k, v in grads.items()}}
+            if oracle is not None:
+                cell["oracle"] = {k: np.array(v) for k, v in oracle.items()}
+            cells.append(cell)
         returns = ref_data.episode_returns(g)
         out["tasks"][task] = {
             "env_id": setup.env_id,
@@ -458,20 +596,34 @@ def pg_variance_gym(ctx: Context) -> dict:
             "ref_terminated": float(ref_data.terminated.sum() / ref_data.n_episodes),
             "ref_mean_length": float(ref_data.episode_lengths.mean()),
             "length_scales": np.asarray(fit.q_model_.kernel_.k2.length_scale, float),
+            "length_scales_a1": np.asarray(fit_a1.q_model_.kernel_.k2.length_scale, float),
             "cells": cells,
         }
     return out
 
 
-def _ratio_interval(A: np.ndarray, B: np.ndarray, n_boot: int = 2000) -> tuple[float, float]:
-    """90% bootstrap interval (over repetitions, paired) of ``var(A) / var(B)``."""
+def _ratio_interval(
+    A: np.ndarray, B: np.ndarray, n_boot: int = 2000, less: np.ndarray | None = None
+) -> tuple[float, float]:
+    """90% bootstrap interval (over repetitions, paired) of ``var(A) / var(B)``; with
+    ``less`` (one value per repetition), of ``(var(A) - mean(less)) / var(B)``."""
     rng = np.random.default_rng(0)
     r = len(A)
     idx = rng.integers(r, size=(n_boot, r))
-    va = A[idx].var(1).sum(-1)
-    vb = B[idx].var(1).sum(-1)
+    va = A[idx].var(1, ddof=1).sum(-1)
+    if less is not None:
+        va = va - np.asarray(less)[idx].mean(1)
+    vb = B[idx].var(1, ddof=1).sum(-1)
     q = np.quantile(va / np.maximum(vb, 1e-300), [0.05, 0.95])
     return float(q[0]), float(q[1])
+
+
+def _oracle_limit(G: np.ndarray, mc: np.ndarray, noise: np.ndarray, k: int) -> float:
+    """Eq. (4) with the exact Q, K -> infinity: the variance of the K-roll-out oracle ``G``
+    less its nested noise (``noise / k`` per repetition), over eq. (3)'s on the same
+    batches (both ddof 1)."""
+    v = G.var(0, ddof=1).sum() - float(np.mean(noise)) / k
+    return float(v / mc.var(0, ddof=1).sum())
 
 
 def _noise_levels(G: np.ndarray, mc: np.ndarray, ref: np.ndarray, floor: float) -> tuple:
@@ -497,7 +649,7 @@ def _(m: dict, ctx: Context) -> Result:
         floor = float(t["reference"]["floor"])
         v1 = float(t["reference"]["mc_episode_var"])
         n_ref = t["reference"]["n_episodes"]
-        stats, grads = {}, {}
+        stats, grads, noise = {}, {}, {}
         for cell in t["cells"]:
             n = cell["episodes"]
             mc = np.asarray(cell["grads"]["mc"])
@@ -508,9 +660,28 @@ def _(m: dict, ctx: Context) -> Result:
                 stats[(n, k)]["bias_noise"], stats[(n, k)]["paired_noise"] = _noise_levels(
                     G, mc, ref, floor
                 )
+            if "oracle" in cell:
+                for k in _ORACLE_ROWS:
+                    G = np.asarray(cell["oracle"][k])
+                    grads[(n, k)] = G
+                    stats[(n, k)] = _pg_stats(G, ref, mc)
+                    stats[(n, k)]["bias_noise"], stats[(n, k)]["paired_noise"] = _noise_levels(
+                        G, mc, ref, floor
+                    )
+                noise[n] = np.asarray(cell["oracle"]["noise"], float)
+        # the oracle at K -> infinity: its variance over eq. (3)'s, per oracle roll-out count
+        kmax = max(_ORACLE_K)
+        r_inf = {
+            n: _oracle_limit(grads[(n, f"oracle-mc-{kmax}")], grads[(n, "mc")], nz, kmax)
+            for n, nz in noise.items()
+        }
         for k, label in _ROWS.items():
             style = "s--" if k == "gp" else "o-"  # eq. (4) lies on eq. (3): dashed to show both
             ax.loglog(episodes, [stats[(n, k)]["mse"] for n in episodes], style, label=label)
+        n_or = sorted(noise)
+        for k, marker in zip(_ORACLE_ROWS, "x*", strict=False):
+            mse = [stats[(n, k)]["mse"] for n in n_or]
+            ax.loglog(n_or, mse, marker, color="k", ms=8, ls="none", label=_ORACLE_ROWS[k])
         ax.axhline(1.0, color="0.5", lw=1, label="the zero vector's MSE (1)")
         ax.loglog(
             episodes,
@@ -546,7 +717,27 @@ def _(m: dict, ctx: Context) -> Result:
                         s["paired_noise"],
                     ]
                 )
+            if n in noise:
+                for k, label in _ORACLE_ROWS.items():
+                    s = stats[(n, k)]
+                    rows.append(
+                        [
+                            n,
+                            label,
+                            s["mse"],
+                            s["mse"] - floor,
+                            s["angle"],
+                            s["var"],
+                            s["bias"],
+                            s["bias_noise"],
+                            s["paired"],
+                            s["paired_noise"],
+                        ]
+                    )
+                v_inf = r_inf[n] * stats[(n, "mc")]["var"]
+                rows.append([n, _ORACLE_INF, None, None, None, v_inf, *[None] * 4])
         ls = np.asarray(t["length_scales"], float)
+        ls1 = np.asarray(t["length_scales_a1"], float)
         tables.append(
             Table(
                 f"{task} ({t['env_id']}, {t['horizon']} steps, discount {t['discount']:g}): "
@@ -582,18 +773,64 @@ def _(m: dict, ctx: Context) -> Result:
                 "roll-outs, free of the reference's error but not of eq. (3)'s noise. GP of Q: "
                 f"ARD RBF, length scales {np.round(ls, 2).tolist()} (state dims, then the "
                 "action in std units; 10 is the upper bound), fitted once on a pilot batch, "
-                "sparse on-line GP with 150 basis vectors.",
+                "sparse on-line GP with 150 basis vectors; the variant's GP on the same pilot "
+                f"batch with the action length scale bounded by 1 std: "
+                f"{np.round(ls1, 2).tolist()}. Exact Q (at "
+                f"{', '.join(map(str, n_or))} roll-outs, same batches): Q(s_t, a_t) at every "
+                "sampled pair as the mean of K nested roll-outs from that very state (restored "
+                "from the observation, to float32 rounding), a_t first, then the fixed policy "
+                "to the horizon, discounted as the returns-to-go; their noise adds a variance "
+                "∝ 1/K, which the 'K → ∞' row subtracts (estimated from each pair's spread of "
+                "nested returns).",
             )
         )
-        # verdicts at the most roll-outs
+        # verdicts at the most roll-outs; the oracle's at its most (for unbiased estimates
+        # from independent episodes a variance ratio does not depend on the roll-out count)
         G = {k: grads[(nN, k)] for k in _ROWS}
         v = {k: stats[(nN, k)]["var"] for k in _ROWS}
         lo, hi = _ratio_interval(G["gp"], G["mc"])
-        r_gp = v["gp"] / v["mc"]
+        lo1, hi1 = _ratio_interval(G["gp-a1"], G["mc"])
+        r_gp, r_a1, r_base = v["gp"] / v["mc"], v["gp-a1"] / v["mc"], v["mc-step"] / v["mc"]
         flat = ls[-1] >= 5.0  # the GP's action length scale, in units of the policy's std
-        best_gp = min(("gp", "gp-cf", "mc-cf", "all-action"), key=lambda k: stats[(nN, k)]["mse"])
-        best_mc = min(("mc", "mc-mean", "mc-step"), key=lambda k: stats[(nN, k)]["mse"])
-        mse_gp, mse_mc = stats[(nN, best_gp)]["mse"], stats[(nN, best_mc)]["mse"]
+        nO = n_or[-1]
+        r_or = {k: stats[(nO, k)]["var"] / stats[(nO, "mc")]["var"] for k in _ORACLE_ROWS}
+        lo_inf, hi_inf = _ratio_interval(
+            grads[(nO, f"oracle-mc-{kmax}")], grads[(nO, "mc")], less=noise[nO] / kmax
+        )
+        rinf = r_inf[nO]
+        shows = rinf <= 0.6  # the exact Q (nearly) halves eq. (3)'s variance
+        comps.append(
+            Comparison.judged(
+                f"the exact Q at the sampled actions (nearly) halves eq. (3)'s variance on "
+                f"{task}: can the task show the effect?",
+                "§2.2.2's premise for eq. (4): Q(s, a) in place of the return lowers the variance",
+                f"{nO} roll-outs, {m['reps']} batches: variance "
+                + ", ".join(f"×{r_or[f'oracle-mc-{k}']:.2f} with K = {k}" for k in _ORACLE_K)
+                + f" nested roll-outs per pair, ×{rinf:.2f} (90% bootstrap interval "
+                f"{lo_inf:.2f}-{hi_inf:.2f}) with the nested noise subtracted (K → ∞), "
+                "against eq. (3) on the same batches; 'nearly halves': ×0.6 or less",
+                shows,
+                if_agrees="The exact Q (nearly) halves eq. (3)'s variance with this fixed "
+                "policy: the task can show the effect, so the verdict on eq. (4) measures the "
+                "GP.",
+                if_differs=f"Even the exact Q keeps ×{rinf:.2f} of eq. (3)'s variance: the "
+                "noise of the return after (s_t, a_t), the only part that Q(s_t, a_t) in place "
+                "of G_t removes, "
+                + (
+                    f"is {100 * (1 - rinf):.0f}% of it"
+                    if rinf < 1
+                    else "is no measurable part of it"
+                )
+                + (
+                    f", while a per-step baseline alone leaves ×{r_base:.2f} (the score "
+                    "times V(s) carries most of it)"
+                    if r_base < 0.5
+                    else ""
+                )
+                + ". With this fixed policy the task cannot show the effect, whatever the "
+                "estimate of Q: a verdict on eq. (4) here is no evidence against the claim.",
+            )
+        )
         comps.append(
             Comparison.judged(
                 f"GP action values reduce the gradient's variance on {task}",
@@ -601,7 +838,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "(eq. 4 against eq. 3)",
                 f"{nN} roll-outs: variance ×{r_gp:.2f} (90% bootstrap interval over "
                 f"repetitions {lo:.2f}-{hi:.2f}) for eq. (4) against eq. (3); GP action "
-                f"length scale {ls[-1]:.1f} policy std",
+                f"length scale {ls[-1]:.1f} policy std; bounded by 1 std ({ls1[-1]:.2f}): "
+                f"×{r_a1:.2f} ({lo1:.2f}-{hi1:.2f}); exact Q ({nO} roll-outs, K → ∞) "
+                f"×{rinf:.2f}",
                 hi < 0.5,
                 if_agrees="Eq. (4) with the GP fitted on the same roll-outs at least halves "
                 "the variance of eq. (3), beyond the spread over repetitions.",
@@ -613,14 +852,34 @@ def _(m: dict, ctx: Context) -> Result:
                     else ""
                 )
                 + (
-                    ": the GP's Q barely depends on the action (its action length scale is "
-                    "many policy stds), so Q_GP(s, a) is close to V(s) and the score times "
-                    "V(s) remains, which only a baseline removes."
-                    if flat
-                    else "."
+                    f"; the exact Q does (×{rinf:.2f}), so the GP is the limit"
+                    + (
+                        f": its action length scale is {ls[-1]:.1f} policy std (the bound is "
+                        "10), so Q_GP(s, a) is close to V(s) and the score times V(s) remains"
+                        if flat
+                        else ""
+                    )
+                    + f"; with the action length scale bounded by 1 std, ×{r_a1:.2f}"
+                    + (", which halves it." if hi1 < 0.5 else ", still short of half.")
+                    if shows
+                    else f", but neither does the exact Q (×{rinf:.2f}): the task cannot show "
+                    "the effect with this fixed policy, so this is no evidence against the "
+                    "claim"
+                    + (
+                        f" (the fitted GP also all but ignores the action: length scale "
+                        f"{ls[-1]:.1f} policy std, the bound is 10; bounded by 1 std it gives "
+                        f"×{r_a1:.2f})."
+                        if flat
+                        else f" (with the action length scale bounded by 1 std: ×{r_a1:.2f})."
+                    )
                 ),
             )
         )
+        best_gp = min(
+            ("gp", "gp-a1", "gp-cf", "mc-cf", "all-action"), key=lambda k: stats[(nN, k)]["mse"]
+        )
+        best_mc = min(("mc", "mc-mean", "mc-step"), key=lambda k: stats[(nN, k)]["mse"])
+        mse_gp, mse_mc = stats[(nN, best_gp)]["mse"], stats[(nN, best_mc)]["mse"]
         comps.append(
             Comparison.judged(
                 f"a GP-based estimator beats the best Monte-Carlo one on {task}",
@@ -644,7 +903,7 @@ def _(m: dict, ctx: Context) -> Result:
         n_better = sum(stats[(nN, k)]["mse"] < 1.0 for k in _ROWS)
         # the squared bias's share of the MSE: |bias|^2 less what noise alone gives, per
         # GP-based estimator (an estimate: it can come out negative, shown as 0)
-        gp_keys = ("gp", "gp-cf", "mc-cf", "all-action")
+        gp_keys = ("gp", "gp-a1", "gp-cf", "mc-cf", "all-action")
         shares = {
             k: max(stats[(nN, k)]["bias"] ** 2 - stats[(nN, k)]["bias_noise"] ** 2, 0.0)
             / stats[(nN, k)]["mse"]
@@ -662,7 +921,11 @@ def _(m: dict, ctx: Context) -> Result:
             f"{stats[(nN, 'mc-step')]['mse']:.2f}, eq. (4) {stats[(nN, 'gp')]['mse']:.2f}, "
             f"cross-fitted GP baseline {stats[(nN, 'mc-cf')]['mse']:.2f}, all-action "
             f"{aa['mse']:.2f} (|bias| {aa['bias']:.2f} against {aa['bias_noise']:.2f} from "
-            f"noise alone), BQ {stats[(nN, 'bq')]['mse']:.2f}; "
+            f"noise alone), BQ {stats[(nN, 'bq')]['mse']:.2f}; variance against eq. (3): "
+            f"eq. (4) ×{r_gp:.2f}, with the action length scale bounded by 1 std "
+            f"×{r_a1:.2f}, the exact Q by nested roll-outs ({nO} roll-outs) "
+            + ", ".join(f"×{r_or[f'oracle-mc-{k}']:.2f} at K = {k}" for k in _ORACLE_K)
+            + f", ×{rinf:.2f} at K → ∞; "
             + (
                 f"{n_better} of {len(_ROWS)} estimators beat the zero vector (MSE 1)"
                 if n_better
