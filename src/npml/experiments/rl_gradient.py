@@ -518,7 +518,7 @@ def pg_variance_gym(ctx: Context) -> dict:
     n_ref = 400 if ctx.quick else 4000
     n_pilot = 10 if ctx.quick else 20
     # the oracle rows' roll-out counts: n H K (H + 1) / 2 simulated steps per batch
-    oracle_episodes = [5] if ctx.quick else [5, 20]
+    oracle_episodes = [5] if ctx.quick else episodes
     out = {
         "episodes": episodes,
         "reps": reps,
@@ -614,7 +614,8 @@ def _ratio_interval(
     if less is not None:
         va = va - np.asarray(less)[idx].mean(1)
     vb = B[idx].var(1, ddof=1).sum(-1)
-    q = np.quantile(va / np.maximum(vb, 1e-300), [0.05, 0.95])
+    ok = vb > 0  # a resample of one repetition over and over has no spread (few reps)
+    q = np.quantile(va[ok] / vb[ok], [0.05, 0.95])
     return float(q[0]), float(q[1])
 
 
@@ -822,7 +823,7 @@ def _(m: dict, ctx: Context) -> Result:
                     else "is no measurable part of it"
                 )
                 + (
-                    f", while a per-step baseline alone leaves ×{r_base:.2f} (the score "
+                    f", while a per-step baseline alone leaves ×{r_base:.2g} (the score "
                     "times V(s) carries most of it)"
                     if r_base < 0.5
                     else ""
