@@ -92,3 +92,15 @@ def test_hashing_figure_10_and_retrieval_scores_oracle(tmp_path):
     # ranking 0, 1, 2, 3: relevant at ranks 2 and 4 -> AP = (1/2 + 2/4) / 2
     assert sc["mAP"] == pytest.approx(0.5)
     assert sc["P@r2"] == pytest.approx(0.5)
+
+
+def test_python_dash_m_npml_runs_the_command_line():
+    import subprocess
+    import sys
+
+    import npml
+
+    out = subprocess.run(
+        [sys.executable, "-m", "npml", "--version"], capture_output=True, text=True, check=True
+    )
+    assert npml.__version__ in out.stdout + out.stderr

@@ -832,28 +832,35 @@ def _(m: dict, ctx: Context) -> Result:
                 "estimate of Q: a verdict on eq. (4) here is no evidence against the claim.",
             )
         )
-        comps.append(
-            Comparison.judged(
-                f"GP action values reduce the gradient's variance on {task}",
-                "§2.2.2: 'the variance of the estimation can be significantly reduced' "
-                "(eq. 4 against eq. 3)",
-                f"{nN} roll-outs: variance ×{r_gp:.2f} (90% bootstrap interval over "
-                f"repetitions {lo:.2f}-{hi:.2f}) for eq. (4) against eq. (3); GP action "
-                f"length scale {ls[-1]:.1f} policy std; bounded by 1 std ({ls1[-1]:.2f}): "
-                f"×{r_a1:.2f} ({lo1:.2f}-{hi1:.2f}); exact Q ({nO} roll-outs, K → ∞) "
-                f"×{rinf:.2f}",
-                hi < 0.5,
-                if_agrees="Eq. (4) with the GP fitted on the same roll-outs at least halves "
-                "the variance of eq. (3), beyond the spread over repetitions.",
-                if_differs="Eq. (4) as stated does not halve the variance of eq. (3) here"
-                + (
-                    f" (it lowers it by {100 * (1 - r_gp):.0f}%, beyond the spread over "
-                    "repetitions, but not by the factor the claim suggests)"
-                    if hi < 1
-                    else ""
-                )
-                + (
-                    f"; the exact Q does (×{rinf:.2f}), so the GP is the limit"
+        q4 = f"GP action values reduce the gradient's variance on {task}"
+        r4 = (
+            "§2.2.2: 'the variance of the estimation can be significantly reduced' "
+            "(eq. 4 against eq. 3)"
+        )
+        o4 = (
+            f"{nN} roll-outs: variance ×{r_gp:.2f} (90% bootstrap interval over "
+            f"repetitions {lo:.2f}-{hi:.2f}) for eq. (4) against eq. (3); GP action "
+            f"length scale {ls[-1]:.1f} policy std; bounded by 1 std ({ls1[-1]:.2f}): "
+            f"×{r_a1:.2f} ({lo1:.2f}-{hi1:.2f}); exact Q ({nO} roll-outs, K → ∞) "
+            f"×{rinf:.2f}"
+        )
+        if shows or hi < 0.5:
+            comps.append(
+                Comparison.judged(
+                    q4,
+                    r4,
+                    o4,
+                    hi < 0.5,
+                    if_agrees="Eq. (4) with the GP fitted on the same roll-outs at least halves "
+                    "the variance of eq. (3), beyond the spread over repetitions.",
+                    if_differs="Eq. (4) as stated does not halve the variance of eq. (3) here"
+                    + (
+                        f" (it lowers it by {100 * (1 - r_gp):.0f}%, beyond the spread over "
+                        "repetitions, but not by the factor the claim suggests)"
+                        if hi < 1
+                        else ""
+                    )
+                    + f"; the exact Q does (×{rinf:.2f}), so the GP is the limit"
                     + (
                         f": its action length scale is {ls[-1]:.1f} policy std (the bound is "
                         "10), so Q_GP(s, a) is close to V(s) and the score times V(s) remains"
@@ -861,21 +868,30 @@ def _(m: dict, ctx: Context) -> Result:
                         else ""
                     )
                     + f"; with the action length scale bounded by 1 std, ×{r_a1:.2f}"
-                    + (", which halves it." if hi1 < 0.5 else ", still short of half.")
-                    if shows
-                    else f", but neither does the exact Q (×{rinf:.2f}): the task cannot show "
-                    "the effect with this fixed policy, so this is no evidence against the "
-                    "claim"
+                    + (", which halves it." if hi1 < 0.5 else ", still short of half."),
+                )
+            )
+        else:
+            # not a verdict: the exact Q itself does not halve the variance, so no estimate of
+            # Q in its place can show the claim on this task (no like-for-like test)
+            comps.append(
+                Comparison(
+                    q4,
+                    r4,
+                    o4,
+                    None,
+                    f"No verdict: eq. (4) gives ×{r_gp:.2f}, but the exact Q gives ×{rinf:.2f} "
+                    "too, so with this fixed policy the task cannot show the effect and this is "
+                    "no evidence for or against the claim"
                     + (
                         f" (the fitted GP also all but ignores the action: length scale "
                         f"{ls[-1]:.1f} policy std, the bound is 10; bounded by 1 std it gives "
                         f"×{r_a1:.2f})."
                         if flat
                         else f" (with the action length scale bounded by 1 std: ×{r_a1:.2f})."
-                    )
-                ),
+                    ),
+                )
             )
-        )
         best_gp = min(
             ("gp", "gp-a1", "gp-cf", "mc-cf", "all-action"), key=lambda k: stats[(nN, k)]["mse"]
         )
