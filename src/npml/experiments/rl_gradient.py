@@ -701,40 +701,16 @@ def _(m: dict, ctx: Context) -> Result:
             fontsize=8,
         )
         rows = []
+
+        def row(n, k, label, stats=stats, floor=floor):
+            s = stats[(n, k)]
+            keys = ("var", "bias", "bias_noise", "paired", "paired_noise")
+            return [n, label, s["mse"], s["mse"] - floor, s["angle"], *(s[q] for q in keys)]
+
         for n in episodes:
-            for k, label in _ROWS.items():
-                s = stats[(n, k)]
-                rows.append(
-                    [
-                        n,
-                        label,
-                        s["mse"],
-                        s["mse"] - floor,
-                        s["angle"],
-                        s["var"],
-                        s["bias"],
-                        s["bias_noise"],
-                        s["paired"],
-                        s["paired_noise"],
-                    ]
-                )
+            rows += [row(n, k, label) for k, label in _ROWS.items()]
             if n in noise:
-                for k, label in _ORACLE_ROWS.items():
-                    s = stats[(n, k)]
-                    rows.append(
-                        [
-                            n,
-                            label,
-                            s["mse"],
-                            s["mse"] - floor,
-                            s["angle"],
-                            s["var"],
-                            s["bias"],
-                            s["bias_noise"],
-                            s["paired"],
-                            s["paired_noise"],
-                        ]
-                    )
+                rows += [row(n, k, label) for k, label in _ORACLE_ROWS.items()]
                 v_inf = r_inf[n] * stats[(n, "mc")]["var"]
                 rows.append([n, _ORACLE_INF, None, None, None, v_inf, *[None] * 4])
         ls = np.asarray(t["length_scales"], float)
