@@ -82,6 +82,9 @@ def main(argv=None) -> None:
                     "mean_return": h["mean_return"],
                     "seconds": time.perf_counter() - t0,
                     "solved_at": setup.solved_at,
+                    # the learned parameters (a failed run's sign shows here)
+                    "theta": learner.policy_.theta.tolist(),
+                    "policy": repr(learner.policy_),
                 }
                 print(
                     f"{key}: final {np.mean(h['mean_return'][-3:]):.1f} "

@@ -128,7 +128,6 @@ def settings(algo: str, task: str, hyperparameters: str) -> dict:
 
 
 def _run(algo: str, task: str, seed: int, budget: int, hp: dict) -> dict:
-    import gymnasium as gym
     import torch
     from stable_baselines3 import DQN, PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback
@@ -146,7 +145,7 @@ def _run(algo: str, task: str, seed: int, budget: int, hp: dict) -> dict:
             kw[k] = _lin(float(v[4:]))
     # make_vec_env wraps each copy in a Monitor, inside VecNormalize: the recorded returns
     # are the environment's own rewards
-    env = make_vec_env(lambda: gym.make(TASKS[task].env_id), n_envs=n_envs, seed=seed)
+    env = make_vec_env(lambda: TASKS[task].make_env(), n_envs=n_envs, seed=seed)
     if normalize:
         # as rl-baselines3-zoo does: the reward normaliser discounts with the algorithm's gamma
         env = VecNormalize(env, gamma=float(kw.get("gamma", 0.99)))

@@ -226,3 +226,63 @@ def test_wam_ball_learner_improves_over_a_short_budget():
     assert lr.history_["steps"] == [12_000, 24_000]
     # from the sagging arm (k = 0: about -1700) towards the oracle's -118
     assert r[-1] > r[0] + 500
+
+
+def test_log_gains_keep_the_stiffness_positive_with_the_chain_rule_score():
+    S, _ = _ball_observations()
+    rng = np.random.default_rng(5)
+    k, f = np.exp(rng.normal(size=3)), rng.normal(size=3)
+    kw = {"scale": 10.0, "velocity_scale": 10.0, "damping": 1.0, "layout": "ball"}
+    lin = TrackingPolicy(k, f, **kw)
+    pol = TrackingPolicy(k, f, gains="log", **kw)
+    # the same gains give the same law; theta holds log k
+    np.testing.assert_allclose(pol.k, k, rtol=1e-14)
+    np.testing.assert_allclose(pol.theta, np.r_[np.log(k), f])
+    np.testing.assert_allclose(pol.mean(S), lin.mean(S), rtol=1e-12, atol=1e-15)
+    # d mu / d log k = k d mu / d k; the score against finite differences in theta
+    np.testing.assert_allclose(
+        pol.mean_jacobian(S)[..., :3], lin.mean_jacobian(S)[..., :3] * k, rtol=1e-12, atol=1e-15
+    )
+    theta = pol.theta
+    A = pol.sample(S, rng)
+    cols_mu, cols_lp = [], []
+    for i in range(theta.size):
+        d = np.zeros_like(theta)
+        d[i] = 1e-6
+        hi, lo = pol.with_theta(theta + d), pol.with_theta(theta - d)
+        assert hi.gains == "log"
+        cols_mu.append((hi.mean(S) - lo.mean(S)) / 2e-6)
+        cols_lp.append((hi.log_prob(S, A) - lo.log_prob(S, A)) / 2e-6)
+    np.testing.assert_allclose(pol.mean_jacobian(S), np.stack(cols_mu, -1), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        pol.log_prob_gradient(S, A), np.stack(cols_lp, -1), rtol=1e-4, atol=1e-3
+    )
+    # any finite theta: a positive, finite stiffness (and a finite score)
+    for t in (-1e6, -800.0, -50.0, 0.0, 50.0, 700.0, 1e6):
+        p = pol.with_theta(np.r_[t, -t, t, f])
+        assert np.all(p.k > 0) and np.all(np.isfinite(p.k))
+        assert np.all(np.isfinite(p.mean_jacobian(S)))
+    # the default start and the refusals
+    assert np.all(TrackingPolicy(gains="log").k == 1.0)
+    assert np.all(TrackingPolicy().k == 0.0) and TrackingPolicy().gains == "linear"
+    with pytest.raises(ValueError, match=r"^k must be > 0"):
+        TrackingPolicy(np.array([1.0, 0.0, 1.0]), gains="log")
+    with pytest.raises(ValueError, match=r"^gains="):
+        TrackingPolicy(gains="exp")
+    assert "gains='log'" in repr(pol) and "gains" not in repr(lin)
+
+
+def test_wam_ball_log_task_starts_from_a_small_positive_stiffness():
+    base, log = TASKS["wam-ball"], TASKS["wam-ball-log"]
+    for name in ("env_id", "total_steps", "solved_at", "episodes_per_iter", "learning_rate"):
+        assert getattr(base, name) == getattr(log, name)
+    pol = log.make_policy()
+    assert pol.gains == "log" and pol.layout == "ball"
+    np.testing.assert_allclose(pol.k, 0.1)
+    np.testing.assert_allclose(pol.theta[:3], np.log(0.1))
+    assert np.all(pol.f == 0.0)
+    # the linear task is unchanged: k = 0, theta = [k, f]
+    lin = base.make_policy()
+    assert lin.gains == "linear" and np.all(lin.theta == 0.0)
+    with pytest.raises(ValueError, match="policy_kwargs"):
+        type(base)("npml/WAMReach-v0", 1, 0.0, 1, policy_kwargs=(("gains", "log"),)).make_policy()

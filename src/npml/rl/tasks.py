@@ -21,8 +21,9 @@ hand-tuned Jacobian-transpose PD + feed-forward controller, :func:`wam_track_ref
 ``"wam-ball"`` (``npml/WAMBallCircle-v0``, the WAM moving a ball on a 20 cm string round a
 slow 20 cm circle; a :class:`TrackingPolicy` on the ball's error, ``layout="ball"``;
 "solved" at -240, twice the return of a hand-tuned Jacobian-transpose PD controller on the
-ball's error, :func:`wam_ball_reference`), ``"lq"`` (``npml/LinearQuadratic-v0``, the
-oracle).
+ball's error, :func:`wam_ball_reference`), ``"wam-ball-log"`` (the same with the stiffness
+log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive), ``"lq"``
+(``npml/LinearQuadratic-v0``, the oracle).
 """
 
 from __future__ import annotations
@@ -63,9 +64,26 @@ class TaskSetup:
     discrete: bool = False
     learning_rate: float = 0.05
     discount: float = 0.99
+    #: keyword arguments of the environment (``gymnasium.make``), as (name, value) pairs
+    env_kwargs: tuple = ()
+    #: keyword arguments of the task's :class:`TrackingPolicy` beyond the set-up's own, as
+    #: (name, value) pairs (the WAM tracking and ball tasks only)
+    policy_kwargs: tuple = ()
+
+    def make_env(self):
+        """The task's environment, ``gymnasium.make(env_id, **env_kwargs)``."""
+        import gymnasium as gym
+
+        from .. import envs  # noqa: F401  (registers the npml/* environments)
+
+        return gym.make(self.env_id, **dict(self.env_kwargs))
 
     def make_policy(self):
-        """A fresh policy suited to the task (zero weights: no prior knowledge)."""
+        """A fresh policy suited to the task (zero weights: no prior knowledge; the
+        log-gain ball task starts from a small positive stiffness instead)."""
+        kw = dict(self.policy_kwargs)
+        if kw and self.env_id not in ("npml/WAMTrack-v0", "npml/WAMBallCircle-v0"):
+            raise ValueError(f"policy_kwargs apply to the WAM tracking tasks; not {self.env_id}")
         if self.env_id == "npml/PendulumSwingUp-v0":
             # observations (cos theta, sin theta, theta_dot): a 5 x 5 x 7 RBF grid; a wide
             # exploration std (the torque limit is 2) learned fastest of {0.5, 1, 2}
@@ -85,12 +103,12 @@ class TaskSetup:
             f = ReachFeatures()
             return LinearGaussianPolicy(np.zeros((7, f.n_features)), std=0.02, features=f)
         if self.env_id == "npml/WAMTrack-v0":
-            return TrackingPolicy()
+            return TrackingPolicy(**kw)
         if self.env_id == "npml/WAMBallCircle-v0":
             # the ball's error through the flange's Jacobian: the hand-tuned oracle wants
             # ~20 N/m and 1 N m s/rad (stiffer laws pump the ball's swing), so a unit gain is
             # 10 N/m, and the damping is the oracle's kd
-            return TrackingPolicy(layout="ball", scale=10.0, velocity_scale=10.0, damping=1.0)
+            return TrackingPolicy(layout="ball", scale=10.0, velocity_scale=10.0, damping=1.0, **kw)
         if self.env_id == "npml/LinearQuadratic-v0":
             return LinearGaussianPolicy(np.array([[-0.2, -0.2]]), std=0.3)
         raise ValueError(f"no policy set-up for {self.env_id!r}")
@@ -173,7 +191,8 @@ class TrackingPolicy(_GaussianPolicy):
     Parameters
     ----------
     k : array-like of shape (3,) or None, default=None
-        Stiffness gains along x, y, z (zeros if None).
+        Stiffness gains along x, y, z (zeros if None; ones with ``gains="log"``, which
+        needs them > 0).
     f : array-like of shape (3,) or None, default=None
         Feed-forward gains along x, y, z (zeros if None).
     std : float or array-like of shape (7,), default=0.02
@@ -191,6 +210,13 @@ class TrackingPolicy(_GaussianPolicy):
         ball, slots 17:20, the target 20:23 and its velocity 23:26), so that ``e`` is the
         target minus the ball while ``J(q)`` stays the flange's Jacobian (the torques act on
         the arm; the ball follows through the string).
+    gains : {"linear", "log"}, default="linear"
+        How ``theta`` holds the stiffness.  ``"linear"``: ``theta = [k, f]``.  ``"log"``:
+        ``theta = [log k, f]``, ``k = exp(theta[:3])``, so every step of the learner keeps
+        the stiffness positive (the law a passive impedance); the score then carries the
+        chain rule's factor ``k``.  ``theta[:3]`` is clipped to ``[-700, 700]`` before the
+        exponential (``k`` stays positive and finite for any finite ``theta``; the
+        gradient is zero beyond the clip).  The feed-forward gains stay linear.
     """
 
     n_actions = 7
@@ -199,6 +225,9 @@ class TrackingPolicy(_GaussianPolicy):
         "track": (slice(14, 17), slice(17, 20), slice(20, 23), 23, "WAMTrack"),
         "ball": (slice(17, 20), slice(20, 23), slice(23, 26), 26, "WAMBallCircle"),
     }
+    _GAINS = ("linear", "log")
+    #: bound of ``|log k|`` with ``gains="log"``: exp stays positive and finite
+    _LOG_CLIP = 700.0
 
     def __init__(
         self,
@@ -210,9 +239,13 @@ class TrackingPolicy(_GaussianPolicy):
         velocity_scale: float = 100.0,
         damping: float = 5.0,
         layout: str = "track",
+        gains: str = "linear",
     ):
         self.layout = check_option(layout, "layout", self._LAYOUTS)
-        self.k = np.zeros(3) if k is None else check_array_arg(k, "k", shape=(3,)).copy()
+        self.gains = check_option(gains, "gains", self._GAINS)
+        if k is None:
+            k = np.ones(3) if self.gains == "log" else np.zeros(3)
+        self.k = check_array_arg(k, "k", shape=(3,))
         self.f = np.zeros(3) if f is None else check_array_arg(f, "f", shape=(3,)).copy()
         self.scale = check_scalar_arg(scale, "scale", low=0.0, include_low=False)
         self.velocity_scale = check_scalar_arg(
@@ -226,8 +259,26 @@ class TrackingPolicy(_GaussianPolicy):
             f"TrackingPolicy(k={np.round(self.k, 4).tolist()}, f={np.round(self.f, 4).tolist()}, "
             f"std={np.round(self._std, 4).tolist()}, scale={self.scale:g}, "
             f"velocity_scale={self.velocity_scale:g}, damping={self.damping:g}, "
-            f"layout={self.layout!r})"
+            f"layout={self.layout!r}"
+            + (f", gains={self.gains!r})" if self.gains != "linear" else ")")
         )
+
+    @property
+    def k(self) -> np.ndarray:
+        """The stiffness gains (positive with ``gains="log"``)."""
+        if self.gains == "log":
+            return np.exp(np.clip(self._log_k, -self._LOG_CLIP, self._LOG_CLIP))
+        return self._k
+
+    @k.setter
+    def k(self, value) -> None:
+        k = check_array_arg(value, "k", shape=(3,)).copy()
+        if self.gains == "log":
+            if np.any(k <= 0):
+                raise ValueError(f"k must be > 0 with gains='log'; got {k.tolist()}.")
+            self._log_k = np.log(k)
+        else:
+            self._k = k
 
     @property
     def n_states(self) -> int:
@@ -236,12 +287,16 @@ class TrackingPolicy(_GaussianPolicy):
 
     @property
     def theta(self) -> np.ndarray:
-        return np.concatenate([self.k, self.f])
+        return np.concatenate([self._log_k if self.gains == "log" else self._k, self.f])
 
     @theta.setter
     def theta(self, value) -> None:
         t = check_array_arg(value, "theta", shape=(6,))
-        self.k, self.f = t[:3].copy(), t[3:].copy()
+        if self.gains == "log":
+            self._log_k = t[:3].copy()
+        else:
+            self._k = t[:3].copy()
+        self.f = t[3:].copy()
 
     def _check_S(self, S) -> np.ndarray:
         S = np.atleast_2d(check_array_arg(S, "S", ndim=(1, 2)))
@@ -277,6 +332,10 @@ class TrackingPolicy(_GaussianPolicy):
     def mean_jacobian(self, S) -> np.ndarray:
         """``d mu(s) / d theta``, shape (n, 7, 6)."""
         JT, E, V, _ = self._terms(self._check_S(S))
+        if self.gains == "log":
+            # chain rule: d k / d log k = k inside the clip, 0 beyond it
+            inside = np.abs(self._log_k) < self._LOG_CLIP
+            E = E * np.where(inside, self.k, 0.0)
         return np.concatenate([JT * E[:, None, :], JT * V[:, None, :]], axis=2)
 
 
@@ -309,11 +368,14 @@ def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 
     return out
 
 
-def _controller_episodes(env_id: str, controllers: dict, n_episodes: int, trace=None):
+def _controller_episodes(
+    env_id: str, controllers: dict, n_episodes: int, trace=None, env_kwargs=None
+):
     """Run fixed controllers on seeded episodes of a WAM task: the loop of the oracles.
 
     ``controllers`` maps a name to ``rule(obs, sim) -> torque action`` (clipped to [-1, 1]
-    here); every controller gets the episodes seeded ``0 .. n_episodes - 1``.  ``trace``,
+    here); every controller gets the episodes seeded ``0 .. n_episodes - 1``, on
+    ``gymnasium.make(env_id, **env_kwargs)``.  ``trace``,
     if given, maps ``(obs, info)`` after each step to a tuple of floats.  Returns
     ``{name: [episode returns]}`` and ``{name: [array (steps, n_traced) per episode]}``.
     """
@@ -321,7 +383,7 @@ def _controller_episodes(env_id: str, controllers: dict, n_episodes: int, trace=
 
     from .. import envs  # noqa: F401  (registers the npml/WAM* environments)
 
-    env = gym.make(env_id)
+    env = gym.make(env_id, **(env_kwargs or {}))
     sim = env.unwrapped.sim
     returns: dict[str, list] = {}
     traces: dict[str, list] = {}
@@ -421,6 +483,7 @@ def wam_ball_reference(
     kv: float = 0.0,
     kd: float = 1.0,
     in_class_k=(2.0, 2.0, 10.0),
+    period: float = 24.0,
 ) -> dict:
     """Returns on ``npml/WAMBallCircle-v0`` of fixed controllers: the oracle of the ball task.
 
@@ -439,7 +502,9 @@ def wam_ball_reference(
     ``"zero"``: zero torque (the arm sags away under the ball's weight).  ``"in_class"``:
     the mean action of the task's :class:`TrackingPolicy` (``layout="ball"``, 10 N/m per
     unit gain, damping 1) with ``k = in_class_k`` (the same law as ``"pd"`` at kv 0, up to
-    clipping).  Episodes start from the seeds ``0 .. n_episodes - 1``.
+    clipping).  Episodes start from the seeds ``0 .. n_episodes - 1``.  ``period``: the
+    circle's seconds per revolution (the environment's ``period``; 0.62 is the report's
+    fast setting, task ``"wam-ball-fast"``; the default gains were tuned at 24 s).
 
     Parameters
     ----------
@@ -449,6 +514,8 @@ def wam_ball_reference(
         (N s/m) and joint damping (N m s/rad).
     in_class_k : float or array-like of shape (3,), default=(2, 2, 10)
         Stiffness gains of the in-class policy (20, 20 and 100 N/m).
+    period : float, default=24.0
+        Seconds per revolution of the target.
 
     Returns
     -------
@@ -465,6 +532,7 @@ def wam_ball_reference(
     )
     kv = check_scalar_arg(kv, "kv", low=0.0)
     kd = check_scalar_arg(kd, "kd", low=0.0)
+    period = check_scalar_arg(period, "period", low=0.0, include_low=False)
     policy = TASKS["wam-ball"].make_policy()
     k_in = check_array_arg(in_class_k, "in_class_k", ndim=(0, 1))
     if k_in.size not in (1, 3):
@@ -487,6 +555,7 @@ def wam_ball_reference(
         },
         n_episodes,
         trace=trace,
+        env_kwargs={"period": period},
     )
     out = {k: float(np.mean(v)) for k, v in returns.items()}
     halves = np.array([t[len(t) // 2 :].mean(0) for t in traces["pd"]])
@@ -542,6 +611,21 @@ TASKS: dict[str, TaskSetup] = {
         learning_rate=0.3,
         discount=0.995,
     ),
+    "wam-ball-log": TaskSetup(
+        # wam-ball with log-parameterised stiffness (TrackingPolicy(gains="log"): k =
+        # exp(theta[:3]) > 0 after every step; wam-ball went to a negative stiffness on 2 of 5
+        # seeds of each learner); everything else as wam-ball.  k = 0 has no logarithm: the
+        # start is k = 0.1 (1 N/m per axis; the mean policy returns -1468 on seed 0 against
+        # -1726 at k = 0, -809 at 0.3 and -305 at 1), so Adam's steps of about 0.3 in log k
+        # (x1.35 an iteration) can reach the oracle's 2 (20 N/m) in 10 of the 17 iterations
+        "npml/WAMBallCircle-v0",
+        200_000,
+        -240.0,
+        5,
+        learning_rate=0.3,
+        discount=0.995,
+        policy_kwargs=(("gains", "log"), ("k", (0.1, 0.1, 0.1))),
+    ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
     ),
@@ -589,7 +673,7 @@ def make_learner(task: str, method: str, seed: int, *, capacity: int = 100):
     kwargs, exploration = METHODS[method]
     est = GPPolicyGradient(discount=setup.discount, capacity=capacity, random_state=seed, **kwargs)
     return PolicyGradientLearner(
-        setup.env_id,
+        setup.make_env() if setup.env_kwargs else setup.env_id,
         setup.make_policy(),
         estimator=est,
         exploration=exploration,
