@@ -286,3 +286,49 @@ def test_pg_gym_shows_the_ball_task_with_its_oracle(tmp_path, monkeypatch):
     m, result = _run("pg-gym")
     judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball: npml's"))
     assert judged.agrees is False
+
+
+def test_pg_gym_sets_the_log_gain_ball_task_beside_the_linear_one(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+
+    def run(task, seed, ret):
+        return {
+            "task": task,
+            "method": "mc",
+            "seed": seed,
+            "budget": 200_000,
+            "steps": [12_000, 24_000, 36_000, 48_000],
+            "mean_return": ret,
+            "solved_at": -240.0,
+        }
+
+    files = {
+        "rl_learning_wam_ball.json": {
+            "wam-ball/mc/0": run("wam-ball", 0, [-1700.0, -500.0, -230.0, -220.0]),
+            "wam-ball/mc/1": run("wam-ball", 1, [-1700.0, -2000.0, -1900.0, -1800.0]),
+        },
+        "rl_learning_wam_ball_log.json": {
+            "wam-ball-log/mc/0": run("wam-ball-log", 0, [-1500.0, -900.0, -300.0, -200.0]),
+            "wam-ball-log/mc/1": run("wam-ball-log", 1, [-1500.0, -600.0, -250.0, -235.0]),
+        },
+    }
+    for name, runs in files.items():
+        (tmp_path / name).write_text(
+            json.dumps({"command": "c", "date": "d", "machine": "x", "runs": runs})
+        )
+    m, result = _run("pg-gym")
+    assert {"wam_ball_reference"} <= set(m) and "wam_ball_fast_reference" not in m
+    rows = {(r[0], r[1]): r for r in result.tables[0].rows}
+    assert rows[("wam-ball-log", "mc")][5] == "2/2" and rows[("wam-ball", "mc")][5] == "1/2"
+    assert rows[("wam-ball-log", "mc")][2] == "npml (rl_learning_wam_ball_log.json)"
+    cols = result.tables[1].columns[2:]
+    assert cols == ["wam-ball (to -240)", "wam-ball-log (to -240)"]
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball-log: npml's"))
+    assert judged.agrees is True
+    side = next(c for c in result.comparisons if c.quantity.startswith("wam-ball: log-"))
+    assert side.agrees is None
+    assert "mc: linear final -1108 [-1504, -712], 1/2 reach -240, median step 36,000" in side.ours
+    assert "1/2 end below -480; log final -414 [-440, -388], 2/2 reach" in side.ours
+    assert side.ours.endswith("0/2 end below -480")

@@ -1294,13 +1294,16 @@ def pg_gym(ctx: Context) -> dict:
         from ..rl.tasks import wam_track_reference
 
         out["wam_track_reference"] = wam_track_reference(10)
-    if any(t == "wam-ball" for t, _ in curves):
-        # the ball task's oracle: a hand-tuned Jacobian-transpose PD controller on the ball's
+    from ..rl.tasks import BALL_ORACLES
+
+    for key in {_WAM_ORACLES[t][0] for t, _ in curves if t in BALL_ORACLES}:
+        # the ball tasks' oracle: a hand-tuned Jacobian-transpose PD controller on the ball's
         # error, zero torque and an in-class policy (deterministic; 2400-step episodes, about
-        # 5 s per seed for all three: 1 seed on the quick page, else 10)
+        # 5 s per seed for all three: 1 seed on the quick page, else 10); one per period
         from ..rl.tasks import wam_ball_reference
 
-        out["wam_ball_reference"] = wam_ball_reference(1 if ctx.quick else 10)
+        task = next(t for t in BALL_ORACLES if _WAM_ORACLES[t][0] == key)
+        out[key] = wam_ball_reference(1 if ctx.quick else 10, **BALL_ORACLES[task])
     if any(t == "pendulum-swingup" for t, _ in curves):
         # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
         out["swingup_optimum"] = _swingup_optimum(*((101, 81, 9) if ctx.quick else (151, 121, 11)))
@@ -1399,6 +1402,8 @@ _REFERENCE = {
     "Jacobian-transpose PD controller with feed-forward",
     "wam-ball": "no published number (npml's simulated WAM, the report's slow ball-on-a-string "
     "circle); oracle: a hand-tuned Jacobian-transpose PD controller on the ball's error",
+    "wam-ball-log": "no published number (wam-ball with the stiffness log-parameterised, so "
+    "it stays positive); oracle: the wam-ball one",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
@@ -1406,6 +1411,7 @@ _WAM_ORACLES = {
     "wam-reach": ("wam_reference", "PD oracle"),
     "wam-track": ("wam_track_reference", "PD + feed-forward oracle"),
     "wam-ball": ("wam_ball_reference", "PD-on-the-ball oracle"),
+    "wam-ball-log": ("wam_ball_reference", "PD-on-the-ball oracle"),
 }
 
 
@@ -1505,6 +1511,52 @@ def _versus_peers(entries: list[dict], task: str, ours: list, peers: list) -> st
         f"{task}: no peer reaches a threshold; final return: best npml ({top_ours[1]}) "
         f"{top_ours[7]:.0f}, best peer ({top_peer[1]}) {top_peer[7]:.0f} — npml "
         + ("ahead" if top_ours[7] >= top_peer[7] else "behind")
+    )
+
+
+def _ball_summary(runs: list[dict], threshold: float) -> str:
+    """Median final return (quartiles), seeds reaching ``threshold`` (median step) and
+    seeds ending below twice it, of one learner's runs on a ball task."""
+    final = np.array([np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs])
+    hits = [r["hit"] for r in runs if r["hit"] is not None]
+    q1, med, q3 = np.percentile(final, [25, 50, 75])
+    reach = f", median step {np.median(hits):,.0f}" if hits else ""
+    return (
+        f"final {med:.0f} [{q1:.0f}, {q3:.0f}], {len(hits)}/{len(runs)} reach {threshold:g}"
+        f"{reach}, {int(np.sum(final < 2 * threshold))}/{len(runs)} end below "
+        f"{2 * threshold:g}"
+    )
+
+
+def _gains_comparison(entries: list[dict]) -> Comparison:
+    """wam-ball against wam-ball-log: the same npml learners with linear and with
+    log-parameterised stiffness, side by side."""
+    from ..rl.tasks import TASKS
+
+    by = {
+        (e["task"], e["method"]): e["runs"]
+        for e in entries
+        if e["runs"][0]["source"] == "npml" and e["task"] in ("wam-ball", "wam-ball-log")
+    }
+    methods = sorted({mth for t, mth in by if (("wam-ball", mth) in by) and t == "wam-ball-log"})
+    thr = TASKS["wam-ball"].solved_at
+    start = TASKS["wam-ball-log"].make_policy()
+    k0 = ", ".join(f"{v:g}" for v in start.k * start.scale)
+    parts = [
+        f"{mth}: linear {_ball_summary(by[('wam-ball', mth)], thr)}; log "
+        f"{_ball_summary(by[('wam-ball-log', mth)], thr)}"
+        for mth in methods
+    ]
+    return Comparison(
+        "wam-ball: log-parameterised stiffness (wam-ball-log, k = exp(theta) > 0, from "
+        f"k = {k0} N/m) against linear (wam-ball, from k = 0), same learners, budget and "
+        "learning rate",
+        "a linear stiffness went negative on 2 of 5 seeds of each learner (the arm then "
+        "pushes the ball away and the run fails)",
+        " | ".join(parts) if parts else "no learner ran on both tasks",
+        None,
+        "Final: mean return of the last 3 iterations, median [quartiles] over seeds; 'end "
+        "below' counts the failed runs (a negative or diverged controller).",
     )
 
 
@@ -1744,19 +1796,24 @@ def _(m: dict, ctx: Context) -> Result:
                 "return shows the task can be solved by a policy in the learner's class).",
             )
         )
-    if "wam_ball_reference" in m:
-        ref = m["wam_ball_reference"]
-        best = _best_npml_final(rows, "wam-ball")
+    from ..rl.tasks import BALL_ORACLES
+
+    for task in (t for t in tasks if t in BALL_ORACLES and _WAM_ORACLES[t][0] in m):
+        ref = m[_WAM_ORACLES[task][0]]
+        best = _best_npml_final(rows, task)
+        k_in = BALL_ORACLES[task].get("in_class_k", (2.0, 2.0, 10.0))
         comps.append(
             Comparison.judged(
-                "wam-ball: npml's best learner against zero torque (the arm sagging under the "
+                f"{task}: npml's best learner against zero torque (the arm sagging under the "
                 "ball's weight, which the gravity compensation leaves out)",
                 f"oracle: Jacobian-transpose PD on the ball's error {ref['pd']:.1f} (mean ball "
                 f"distance {1000 * ref['pd_mean_distance']:.0f} mm over each episode's second "
                 f"half, the ball swinging {1000 * ref['pd_mean_swing']:.0f} mm off the "
                 f"flange and hanging {1000 * ref['pd_mean_sag']:.0f} mm low), zero torque "
                 f"{ref['zero']:.1f}; a policy in the learner's class "
-                f"(TrackingPolicy on the ball, stiffness 20, 20, 100 N/m, no exploration) "
+                "(TrackingPolicy on the ball, stiffness "
+                + ", ".join(f"{10 * k:g}" for k in k_in)
+                + " N/m, no exploration) "
                 f"{ref['in_class']:.1f}",
                 f"npml {best:.1f} (median final training return)",
                 best > ref["zero"],
@@ -1768,6 +1825,8 @@ def _(m: dict, ctx: Context) -> Result:
                 "class).",
             )
         )
+    if {"wam-ball", "wam-ball-log"} <= set(tasks):
+        comps.append(_gains_comparison(m["runs"]))
     # steps to reach each threshold, one row per method, tasks side by side
     cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
     methods: dict = {}
@@ -1806,7 +1865,8 @@ def _(m: dict, ctx: Context) -> Result:
                 "MountainCarContinuous, 475 on CartPole, -10 on WAMReach (twice the return of "
                 "the hand-tuned PD controller), -8 on WAMTrack (twice the return of the "
                 "hand-tuned PD + feed-forward controller), -240 on WAMBallCircle (twice the "
-                "return of the hand-tuned PD controller on the ball's error). npml: mean "
+                "return of the hand-tuned PD controller on the ball's error; wam-ball-log is "
+                "the same task with log-parameterised stiffness). npml: mean "
                 "return of each "
                 "iteration's training episodes; stable-baselines3: running mean of 10 training "
                 "episodes, with SB3's "

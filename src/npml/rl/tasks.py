@@ -40,6 +40,7 @@ from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy, _Gaussi
 from ._policy_gradient import GPPolicyGradient
 
 __all__ = [
+    "BALL_ORACLES",
     "METHODS",
     "TASKS",
     "ReachFeatures",
@@ -630,6 +631,10 @@ TASKS: dict[str, TaskSetup] = {
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
     ),
 }
+
+#: ball tasks -> the :func:`wam_ball_reference` arguments of their oracle (its environment's
+#: period, and gains tuned for it)
+BALL_ORACLES: dict[str, dict] = {"wam-ball": {}, "wam-ball-log": {}}
 
 #: method -> (GPPolicyGradient arguments, exploration rule)
 METHODS: dict[str, tuple[dict, str]] = {
