@@ -174,7 +174,8 @@ class TrackingPolicy(_GaussianPolicy):
     the reference's velocity (m/s; the feed-forward), ``qd`` the joint velocities, ``J(q)``
     the flange's position Jacobian at the observed joint angles and ``tau_max`` the WAM's
     torque limits.  The learned parameters are the diagonal task-space gains
-    ``K = diag(k)`` and ``F = diag(f)``, ``theta = [k, f]`` (6 entries); ``k = c (1, 1, 1)``
+    ``K = diag(k)`` and ``F = diag(f)``, ``theta = [k, f]`` (6 entries; ``[log k, f]`` with
+    ``gains="log"``); ``k = c (1, 1, 1)``
     is the Jacobian-transpose PD controller of stiffness ``c scale`` N/m.  The joint damping
     is fixed, not learned.
 
@@ -266,7 +267,8 @@ class TrackingPolicy(_GaussianPolicy):
 
     @property
     def k(self) -> np.ndarray:
-        """The stiffness gains (positive with ``gains="log"``)."""
+        """The stiffness gains (with ``gains="log"`` positive, and computed from
+        ``theta``: a copy, changed by setting ``k`` or ``theta``)."""
         if self.gains == "log":
             return np.exp(np.clip(self._log_k, -self._LOG_CLIP, self._LOG_CLIP))
         return self._k
