@@ -330,5 +330,32 @@ def test_pg_gym_sets_the_log_gain_ball_task_beside_the_linear_one(tmp_path, monk
     side = next(c for c in result.comparisons if c.quantity.startswith("wam-ball: log-"))
     assert side.agrees is None
     assert "mc: linear final -1108 [-1504, -712], 1/2 reach -240, median step 36,000" in side.ours
-    assert "1/2 end below -480; log final -414 [-440, -388], 2/2 reach" in side.ours
-    assert side.ours.endswith("0/2 end below -480")
+    assert "log final -414 [-440, -388], 2/2 reach" in side.ours
+    assert "0/2 end below -480, 0/2 fall below their start" in side.ours
+    assert "1/2 end below -480, 1/2 fall below their start; log" in side.ours
+
+
+def test_pg_gym_shows_the_fast_ball_task_with_its_own_oracle(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+    run = {
+        "task": "wam-ball-fast",
+        "method": "gp-baseline",
+        "seed": 0,
+        "budget": 200_000,
+        "steps": [12_000, 24_000, 36_000],
+        "mean_return": [-1700.0, -900.0, -450.0],
+        "solved_at": -954.0,
+    }
+    (tmp_path / "rl_learning_wam_ball_fast.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": {"a": run}})
+    )
+    m, result = _run("pg-gym")
+    assert "wam_ball_reference" not in m
+    ref = m["wam_ball_fast_reference"]  # at 0.62 s per revolution: about -477
+    assert -600 < ref["pd"] < -400 and ref["zero"] < -1500
+    assert result.tables[1].columns[2:] == ["wam-ball-fast (to -954)", "wam-ball-fast (to -480)"]
+    assert result.tables[1].rows[0][2:] == ["24,000 (1/1 seeds)", "36,000 (1/1 seeds)"]
+    judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball-fast: npml"))
+    assert judged.agrees is True and "stiffness 10, 10, 100 N/m" in judged.report

@@ -286,3 +286,15 @@ def test_wam_ball_log_task_starts_from_a_small_positive_stiffness():
     assert lin.gains == "linear" and np.all(lin.theta == 0.0)
     with pytest.raises(ValueError, match="policy_kwargs"):
         type(base)("npml/WAMReach-v0", 1, 0.0, 1, policy_kwargs=(("gains", "log"),)).make_policy()
+
+
+def test_wam_ball_fast_task_runs_the_fast_circle():
+    setup = TASKS["wam-ball-fast"]
+    env = setup.make_env()
+    assert env.unwrapped.reference.period == 0.62
+    assert TASKS["wam-ball"].make_env().unwrapped.reference.period == 24.0
+    lr = make_learner("wam-ball-fast", "mc", seed=0)
+    assert lr.env.unwrapped.reference.period == 0.62
+    assert make_learner("wam-ball", "mc", seed=0).env == "npml/WAMBallCircle-v0"
+    with pytest.raises(ValueError, match=r"^period must"):
+        wam_ball_reference(1, period=0.0)

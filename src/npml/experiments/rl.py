@@ -1191,7 +1191,9 @@ def _load(pattern: str) -> list[dict]:
 
 #: Pendulum swing-up's -200 (the issue's target) lies above the best return possible from
 #: hanging down (about -300, :func:`_swingup_optimum`): -400 is the second threshold there.
-_EXTRA_THRESHOLDS = {"pendulum-swingup": (-400.0,)}
+#: The fast ball circle's -954 (twice its oracle's return) lies below holding the ball at the
+#: circle's centre (0.2 m off the target for 2400 steps: -480): -480 is its second threshold.
+_EXTRA_THRESHOLDS = {"pendulum-swingup": (-400.0,), "wam-ball-fast": (-480.0,)}
 
 
 def _thresholds(task: str) -> tuple[float, ...]:
@@ -1208,7 +1210,8 @@ def _thresholds(task: str) -> tuple[float, ...]:
     reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
     "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
     "MountainCarContinuous, CartPole and the simulated WAM's reaching, tracking and "
-    "ball-on-a-string tasks, and environment steps to reach -200 / 90 / 475 / -10 / -8 / -240, "
+    "ball-on-a-string tasks (slow, with linear or log-parameterised stiffness, and fast), and "
+    "environment steps to reach -200 / 90 / 475 / -10 / -8 / -240 / -954, "
     "from bench/bench_rl.py and "
     "bench/bench_rl_peers.py "
     "(too long for the page's budget), beside rl-baselines3-zoo's published numbers.",
@@ -1404,6 +1407,8 @@ _REFERENCE = {
     "circle); oracle: a hand-tuned Jacobian-transpose PD controller on the ball's error",
     "wam-ball-log": "no published number (wam-ball with the stiffness log-parameterised, so "
     "it stays positive); oracle: the wam-ball one",
+    "wam-ball-fast": "no published number (the report's fast ball-on-a-string circle, 0.62 s "
+    "per revolution); oracle: a Jacobian-transpose PD controller on the ball's error",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
@@ -1412,6 +1417,7 @@ _WAM_ORACLES = {
     "wam-track": ("wam_track_reference", "PD + feed-forward oracle"),
     "wam-ball": ("wam_ball_reference", "PD-on-the-ball oracle"),
     "wam-ball-log": ("wam_ball_reference", "PD-on-the-ball oracle"),
+    "wam-ball-fast": ("wam_ball_fast_reference", "PD-on-the-ball oracle (0.62 s)"),
 }
 
 
@@ -1515,16 +1521,18 @@ def _versus_peers(entries: list[dict], task: str, ours: list, peers: list) -> st
 
 
 def _ball_summary(runs: list[dict], threshold: float) -> str:
-    """Median final return (quartiles), seeds reaching ``threshold`` (median step) and
-    seeds ending below twice it, of one learner's runs on a ball task."""
+    """Median final return (quartiles), seeds reaching ``threshold`` (median step), seeds
+    ending below twice it and seeds whose return fell below their first iteration's (a
+    controller worse than the start: a negative stiffness), of one learner's runs."""
     final = np.array([np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs])
+    worse = sum(bool(np.min(r["ret"][1:], initial=np.inf) < r["ret"][0]) for r in runs)
     hits = [r["hit"] for r in runs if r["hit"] is not None]
     q1, med, q3 = np.percentile(final, [25, 50, 75])
     reach = f", median step {np.median(hits):,.0f}" if hits else ""
     return (
         f"final {med:.0f} [{q1:.0f}, {q3:.0f}], {len(hits)}/{len(runs)} reach {threshold:g}"
         f"{reach}, {int(np.sum(final < 2 * threshold))}/{len(runs)} end below "
-        f"{2 * threshold:g}"
+        f"{2 * threshold:g}, {worse}/{len(runs)} fall below their start"
     )
 
 
@@ -1556,7 +1564,9 @@ def _gains_comparison(entries: list[dict]) -> Comparison:
         " | ".join(parts) if parts else "no learner ran on both tasks",
         None,
         "Final: mean return of the last 3 iterations, median [quartiles] over seeds; 'end "
-        "below' counts the failed runs (a negative or diverged controller).",
+        "below' twice the threshold: runs that failed or had not learned within the budget; "
+        "'fall below their start': runs whose return went below their first iteration's at "
+        "some iteration (a stiffness gone negative: the arm pushing the ball away).",
     )
 
 
@@ -1866,7 +1876,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "the hand-tuned PD controller), -8 on WAMTrack (twice the return of the "
                 "hand-tuned PD + feed-forward controller), -240 on WAMBallCircle (twice the "
                 "return of the hand-tuned PD controller on the ball's error; wam-ball-log is "
-                "the same task with log-parameterised stiffness). npml: mean "
+                "the same task with log-parameterised stiffness), -954 on the fast circle "
+                "(wam-ball-fast, 0.62 s per revolution: twice its PD oracle's return; -480 is "
+                "the ball held at the circle's centre). npml: mean "
                 "return of each "
                 "iteration's training episodes; stable-baselines3: running mean of 10 training "
                 "episodes, with SB3's "

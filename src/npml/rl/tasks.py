@@ -22,8 +22,10 @@ hand-tuned Jacobian-transpose PD + feed-forward controller, :func:`wam_track_ref
 slow 20 cm circle; a :class:`TrackingPolicy` on the ball's error, ``layout="ball"``;
 "solved" at -240, twice the return of a hand-tuned Jacobian-transpose PD controller on the
 ball's error, :func:`wam_ball_reference`), ``"wam-ball-log"`` (the same with the stiffness
-log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive), ``"lq"``
-(``npml/LinearQuadratic-v0``, the oracle).
+log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive),
+``"wam-ball-fast"`` (the report's fast circle, 0.62 s per revolution, ``period=0.62``;
+"solved" at -954, twice its oracle's return), ``"lq"`` (``npml/LinearQuadratic-v0``, the
+oracle).
 """
 
 from __future__ import annotations
@@ -629,6 +631,23 @@ TASKS: dict[str, TaskSetup] = {
         discount=0.995,
         policy_kwargs=(("gains", "log"), ("k", (0.1, 0.1, 0.1))),
     ),
+    "wam-ball-fast": TaskSetup(
+        # the report's fast setting, 0.62 s per revolution (the ball at 2 m/s); wam-ball's
+        # learner otherwise (linear gains: within 200k steps they beat log gains on wam-ball).
+        # "Solved" at -954, twice the oracle's -477 (wam_ball_reference(period=0.62), its gains
+        # swept on seed 0: kp 0-80, kp_z 50-200, kv 0-30, kd 1-3; the laws of kp 6-10 and kv 0
+        # returned -476 to -482 and stiffer or feed-forward laws worse: the ball held near the
+        # circle's centre, 0.2 m off the target, which scores -480; the PD law does not track the
+        # fast circle)
+        "npml/WAMBallCircle-v0",
+        200_000,
+        -954.0,
+        5,
+        learning_rate=0.3,
+        discount=0.995,
+        env_kwargs=(("period", 0.62),),
+        policy_kwargs=(),
+    ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
     ),
@@ -636,7 +655,17 @@ TASKS: dict[str, TaskSetup] = {
 
 #: ball tasks -> the :func:`wam_ball_reference` arguments of their oracle (its environment's
 #: period, and gains tuned for it)
-BALL_ORACLES: dict[str, dict] = {"wam-ball": {}, "wam-ball-log": {}}
+BALL_ORACLES: dict[str, dict] = {
+    "wam-ball": {},
+    "wam-ball-log": {},
+    "wam-ball-fast": {
+        "period": 0.62,
+        "kp": 10.0,
+        "kp_z": 100.0,
+        "kd": 1.0,
+        "in_class_k": (1.0, 1.0, 10.0),
+    },
+}
 
 #: method -> (GPPolicyGradient arguments, exploration rule)
 METHODS: dict[str, tuple[dict, str]] = {
