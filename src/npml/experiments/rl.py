@@ -1566,7 +1566,8 @@ def _gains_comparison(entries: list[dict]) -> Comparison:
         "Final: mean return of the last 3 iterations, median [quartiles] over seeds; 'end "
         "below' twice the threshold: runs that failed or had not learned within the budget; "
         "'fall below their start': runs whose return went below their first iteration's at "
-        "some iteration (a stiffness gone negative: the arm pushing the ball away).",
+        "some iteration (with linear gains a stiffness gone negative, the arm pushing the "
+        "ball away; log gains stay positive, and there it is a gain shrunk towards zero).",
     )
 
 
