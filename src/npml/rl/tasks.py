@@ -620,16 +620,18 @@ TASKS: dict[str, TaskSetup] = {
         # wam-ball with log-parameterised stiffness (TrackingPolicy(gains="log"): k =
         # exp(theta[:3]) > 0 after every step; wam-ball went to a negative stiffness on 2 of 5
         # seeds of each learner); everything else as wam-ball.  k = 0 has no logarithm: the
-        # start is k = 0.1 (1 N/m per axis; the mean policy returns -1468 on seed 0 against
-        # -1726 at k = 0, -809 at 0.3 and -305 at 1), so Adam's steps of about 0.3 in log k
-        # (x1.35 an iteration) can reach the oracle's 2 (20 N/m) in 10 of the 17 iterations
+        # start is k = 0.3 (3 N/m per axis; the mean policy returns -809 on seed 0 against
+        # -1726 at k = 0, -1468 at 0.1 and -305 at 1).  Adam moves log k by about 0.3 an
+        # iteration (x1.35), so from 0.1 (the first start tried: 0 of 5 seeds of either
+        # learner reached -240 in 200k steps, still climbing) too little of the 17 iterations
+        # was left to reach the oracle's 2 (20 N/m)
         "npml/WAMBallCircle-v0",
         200_000,
         -240.0,
         5,
         learning_rate=0.3,
         discount=0.995,
-        policy_kwargs=(("gains", "log"), ("k", (0.1, 0.1, 0.1))),
+        policy_kwargs=(("gains", "log"), ("k", (0.3, 0.3, 0.3))),
     ),
     "wam-ball-fast": TaskSetup(
         # the report's fast setting, 0.62 s per revolution (the ball at 2 m/s); wam-ball's
