@@ -278,8 +278,8 @@ def test_wam_ball_log_task_starts_from_a_small_positive_stiffness():
         assert getattr(base, name) == getattr(log, name)
     pol = log.make_policy()
     assert pol.gains == "log" and pol.layout == "ball"
-    np.testing.assert_allclose(pol.k, 0.1)
-    np.testing.assert_allclose(pol.theta[:3], np.log(0.1))
+    np.testing.assert_allclose(pol.k, 0.3)
+    np.testing.assert_allclose(pol.theta[:3], np.log(0.3))
     assert np.all(pol.f == 0.0)
     # the linear task is unchanged: k = 0, theta = [k, f]
     lin = base.make_policy()
