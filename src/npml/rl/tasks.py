@@ -635,7 +635,8 @@ TASKS: dict[str, TaskSetup] = {
     ),
     "wam-ball-fast": TaskSetup(
         # the report's fast setting, 0.62 s per revolution (the ball at 2 m/s); wam-ball's
-        # learner otherwise (linear gains: within 200k steps they beat log gains on wam-ball).
+        # learner otherwise (linear gains; chosen when log gains from 1 N/m learned too slowly,
+        # before the 3 N/m start of wam-ball-log: a fast-circle run with those is not done).
         # "Solved" at -954, twice the oracle's -477 (wam_ball_reference(period=0.62), its gains
         # swept on seed 0: kp 0-80, kp_z 50-200, kv 0-30, kd 1-3; the laws of kp 6-10 and kv 0
         # returned -476 to -482 and stiffer or feed-forward laws worse: the ball held near the
