@@ -654,21 +654,17 @@ def _(m: dict, ctx: Context) -> Result:
         for cell in t["cells"]:
             n = cell["episodes"]
             mc = np.asarray(cell["grads"]["mc"])
-            for k in _ROWS:
-                G = np.asarray(cell["grads"][k])
+            cell_rows = [(k, cell["grads"][k]) for k in _ROWS]
+            if "oracle" in cell:
+                cell_rows += [(k, cell["oracle"][k]) for k in _ORACLE_ROWS]
+            for k, G in cell_rows:
+                G = np.asarray(G)
                 grads[(n, k)] = G
                 stats[(n, k)] = _pg_stats(G, ref, mc)
                 stats[(n, k)]["bias_noise"], stats[(n, k)]["paired_noise"] = _noise_levels(
                     G, mc, ref, floor
                 )
             if "oracle" in cell:
-                for k in _ORACLE_ROWS:
-                    G = np.asarray(cell["oracle"][k])
-                    grads[(n, k)] = G
-                    stats[(n, k)] = _pg_stats(G, ref, mc)
-                    stats[(n, k)]["bias_noise"], stats[(n, k)]["paired_noise"] = _noise_levels(
-                        G, mc, ref, floor
-                    )
                 noise[n] = np.asarray(cell["oracle"]["noise"], float)
         # the oracle at K -> infinity: its variance over eq. (3)'s, per oracle roll-out count
         kmax = max(_ORACLE_K)
