@@ -59,6 +59,11 @@ if HAVE_NUMBA:
     from numba import types
     from numba.extending import overload
 
+    # The distance sums may be reassociated (vectorised): the forest measured 10-15% faster
+    # on 10^5 10-D rows.  Not numba's full fastmath: the lists start at +inf, and "no infs"
+    # would let the compiler drop the comparisons against it.
+    _SUMS = {"reassoc", "contract", "nsz"}
+
     # Row access, specialised at compile time on the data's type: a 2-D array (dense rows)
     # or a tuple (indptr, indices, data, squared norms) (CSR rows).  A buffer of the data's
     # width holds one row (or a difference of two) scattered out.
@@ -218,7 +223,7 @@ if HAVE_NUMBA:
 
         return impl
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, fastmath=_SUMS)
     def _update_row(D, buf, nd, ni, st, rnd, mark, p, cand, n_cand):  # pragma: no cover
         # Offer the rows cand[:n_cand] to row p's list (nd, ni: ascending distances, their
         # rows; st: the round each entry came in, stamped rnd here).  mark[j] == p flags
@@ -252,7 +257,7 @@ if HAVE_NUMBA:
         _unload(D, buf, p)
         return changed
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, fastmath=_SUMS)
     def _try_insert(nd, ni, st, p, q, d, rnd):  # pragma: no cover - compiled
         # Put q at distance d into row p's list unless it is not closer than the k-th or
         # already there.  Returns 1 if inserted.
@@ -358,7 +363,7 @@ if HAVE_NUMBA:
 
         return impl
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, fastmath=_SUMS)
     def _offer_leaf(D, C, buf, nd, ni, st, kth, leaf, m):  # pragma: no cover - compiled
         # Every pair of the leaf's rows once: its distance is offered to both rows' lists
         # (half the distances of offering each row the whole leaf).  kth mirrors nd[:, -1]:
@@ -380,7 +385,7 @@ if HAVE_NUMBA:
                     kth[q] = nd[q, k - 1]
             _unload_at(D, C, buf, leaf, a)
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, fastmath=_SUMS)
     def _forest(D, n, width, nd, ni, st, n_trees, leaf_size, seed, offer=True):  # pragma: no cover
         # n_trees random-projection trees; with offer, every row is offered the other rows
         # of its leaf.  Returns the row order of the last tree's leaves.
@@ -453,7 +458,7 @@ if HAVE_NUMBA:
                     _update_row(D, buf, nd, ni, st, 0, mark, p, cand, cand.size)
         return order
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, nogil=True, fastmath=_SUMS)
     def _explore(D, width, nd, ni, st, max_iter, delta):  # pragma: no cover - compiled
         # Neighbour exploration: each round offers every row its neighbours' neighbours and
         # its reverse neighbours (capped at k), rows updated in place.  Incremental, as

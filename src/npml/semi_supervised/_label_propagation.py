@@ -36,7 +36,7 @@ from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator, ClassifierMixin
@@ -46,6 +46,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ..utils import effective_n_jobs
 from ..utils._sklearn_compat import Interval, StrOptions, validate_params
+from ._components import graph_components
 from ._graphs import KNN_ALGORITHMS, affinity_matrix, callable_affinity, rbf_graph
 from ._solvers import _REORDER_MIN, block_pcg
 from ._validation import check_partial_labels
@@ -350,7 +351,7 @@ default="auto"
         F = np.zeros((X.shape[0], classes.size))
         F[labelled] = Y_L
         # Components without a labelled point cannot receive labels: leave them at zero.
-        _, comp = connected_components(W, directed=False)
+        _, comp = graph_components(W)
         reachable = np.isin(comp, np.unique(comp[labelled]))
         U = ~labelled & reachable
         n_iter = 0
