@@ -740,7 +740,7 @@ def _specs() -> list[Spec]:
     )
     # ---- policy gradient
     pg_args = {
-        "estimator": Opt("mc", ("gp", "mc", "all-action", "bq", "oracle")),
+        "estimator": Opt("mc", ("gp", "mc", "all-action", "bq", "bq2", "oracle")),
         "regressor": Fixed(None),
         "discount": Real(0.9, 0.0, 1.0, include_high=False),
         "state_discount": Fixed(True, "a flag"),

@@ -9,6 +9,7 @@ from npml.rl import (
     GPPolicyGradient,
     LinearGaussianPolicy,
     LinearQuadraticTask,
+    SoftmaxPolicy,
     Transitions,
     returns_to_go,
 )
@@ -152,6 +153,35 @@ def test_bayesian_quadrature_formula():
     K = (1 + F) ** 2
     c = np.linalg.solve(K + 0.1 * np.mean(np.diag(K)) * np.eye(6), 1 + np.diag(F))
     np.testing.assert_allclose(g, (Rp[:, None] * U).T @ c, rtol=1e-8)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_bayesian_quadrature_model_2_is_shrunk_path_reinforce(discrete):
+    """Model 2's mean, written out, and its identity with the path REINFORCE gradient."""
+    task = LinearQuadraticTask()
+    M = 12
+    if discrete:
+        rng = np.random.default_rng(4)
+        policy = SoftmaxPolicy(3, 2, weights=rng.normal(size=(3, 2)))
+        S = rng.normal(size=(M * 5, 2))
+        A = policy.sample(S, random_state=5)
+        R = -np.sum(S**2, 1) - (A - 1.0) ** 2
+        d = Transitions.from_arrays(S, A, R, episode_length=5)
+    else:
+        policy = LinearGaussianPolicy(GAIN, 0.3)
+        d = _batch(task, M, 3)
+    est = GPPolicyGradient("bq2", discount=task.discount, bq_noise=0.2)
+    g = est.gradient(policy, d)
+    score = policy.log_prob_gradient(d.states, d.actions)
+    U = np.array([score[d.episode_index() == i].sum(0) for i in range(M)])
+    y = d.episode_returns(task.discount)
+    G = U.T @ U / M
+    G += 1e-6 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])
+    K = U @ np.linalg.solve(G, U.T)
+    s2 = 0.2 * np.mean(np.diag(K))
+    np.testing.assert_allclose(g, U.T @ np.linalg.solve(K + s2 * np.eye(M), y), rtol=1e-8)
+    # K = M * projection: the mean is REINFORCE's (1/M) sum_i y_i u_i times M / (M + s2)
+    np.testing.assert_allclose(g, U.T @ y / (M + s2), rtol=1e-4)
 
 
 def test_conventions_clone_repr_and_bad_input():

@@ -51,6 +51,7 @@ _PG_ROWS = {
     "mc-cf": "Monte-Carlo, cross-fitted GP baseline",
     "all-action": "all-action gradient, GP (npml's extension)",
     "bq": "Bayesian quadrature, Model 1 (G&E 2007; extension)",
+    "bq2": "Bayesian quadrature, Model 2 (= REINFORCE × M/(M+σ²) here)",
 }
 
 

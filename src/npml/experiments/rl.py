@@ -683,6 +683,7 @@ def pg_variance(ctx: Context) -> dict:
             "mc-cf": GPPolicyGradient("mc", baseline="crossfit", regressor=reg, discount=g),
             "all-action": GPPolicyGradient("all-action", regressor=reg, discount=g),
             "bq": GPPolicyGradient("bq", discount=g),
+            "bq2": GPPolicyGradient("bq2", discount=g),
         }
         ls = np.asarray(fit.q_model_.kernel_.k2.length_scale, float)
         for n in episodes:
@@ -794,6 +795,7 @@ def _(m: dict, ctx: Context) -> Result:
     aa = stats[(hi, nN, "all-action")]
     aa0 = stats[(noises[0], nN, "all-action")]
     bq, rf = stats[(hi, nN, "bq")], stats[(hi, nN, "reinforce")]
+    bq2 = stats[(hi, nN, "bq2")]
     return Result(
         summary=(
             f"With {nN} roll-outs and return noise at {100 * shares[hi]:.0f}% of the return's "
@@ -874,7 +876,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "Bayesian quadrature beats Monte-Carlo on gradient MSE",
                 "Ghavamzadeh & Engel 2007 (not the report): BQ has lower MSE than MC for "
                 "few sample paths",
-                f"MSE: BQ {bq['mse']:.1f}, REINFORCE on path returns {rf['mse']:.1f}",
+                f"MSE: BQ {bq['mse']:.1f}, REINFORCE on path returns {rf['mse']:.1f}; "
+                f"BQ Model 2 {bq2['mse']:.1f} (with the Fisher matrix of the same paths its "
+                "mean is REINFORCE's shrunk by M/(M+σ²))",
                 bq["mse"] < rf["mse"],
                 if_agrees="BQ (quadratic Fisher kernel) is more accurate than the path-return "
                 "Monte-Carlo estimate it replaces.",

@@ -51,6 +51,7 @@ _ROWS = {
         "mc-cf",
         "all-action",
         "bq",
+        "bq2",
     )
 }
 
@@ -444,6 +445,7 @@ def _estimators(discount: float, reg, reg_a1) -> dict:
         "mc-cf": GPPolicyGradient("mc", baseline="crossfit", regressor=reg, discount=g),
         "all-action": GPPolicyGradient("all-action", regressor=reg, discount=g),
         "bq": GPPolicyGradient("bq", discount=g),
+        "bq2": GPPolicyGradient("bq2", discount=g),
     }
 
 

@@ -22,6 +22,14 @@ npml's extensions, not in the report (stated as such on the page):
   ``R(xi) grad log P(xi)`` over whole paths with the quadratic Fisher kernel
   ``(1 + u_i^T G^-1 u_j)^2``, posterior mean ``Y (K + s^2 I)^-1 z``, ``z_i = 1 + u_i^T G^-1
   u_i``, G the Fisher information estimated from the paths' scores ``u``.
+* ``"bq2"`` — Bayesian quadrature, Model 2 of the same paper: a GP on the path return
+  ``R(xi)`` alone with the Fisher kernel ``u_i^T G^-1 u_j``, integrated against
+  ``grad P(xi)``: posterior mean ``U (K + s^2 I)^-1 y`` (the integral of the kernel against
+  ``grad P`` is ``u_i`` itself).  With G estimated from the same M paths, ``K = M Pi`` for
+  the projection Pi onto the scores' span, and the mean reduces exactly to the path
+  REINFORCE gradient ``(1/M) sum_i R(xi_i) u_i`` (no baseline) shrunk by ``M / (M + s^2)``
+  (a test checks the identity): Model 2 can only beat Monte-Carlo with a Fisher matrix
+  known or estimated from other paths.
 
 Baselines ``b(s)`` (``baseline=``): ``"mean"`` (the batch's mean return: a constant,
 unbiased), ``"gp"`` (``V_GP(s) = E_a Q_GP(s, a)`` from the same GP: biased, it is fitted on
@@ -95,9 +103,9 @@ class GPPolicyGradient(ParamsMixin):
 
     Parameters
     ----------
-    estimator : {"gp", "mc", "all-action", "bq", "oracle"}, default="gp"
+    estimator : {"gp", "mc", "all-action", "bq", "bq2", "oracle"}, default="gp"
         See the module docstring: eq. (4), eq. (3), the closed-form all-action gradient,
-        Bayesian quadrature (Ghavamzadeh & Engel), or a known ``q_function``.
+        Bayesian quadrature (Ghavamzadeh & Engel; Model 1 or 2), or a known ``q_function``.
     regressor : regressor or None, default=None
         The GP of Q (cloned per fit).  ``None``: a sparse on-line GP (Csató–Opper,
         ``capacity`` basis vectors) with ``ConstantKernel * RBF`` (ARD over state and action
@@ -147,7 +155,7 @@ class GPPolicyGradient(ParamsMixin):
     """
 
     _parameter_constraints: ClassVar[dict] = {
-        "estimator": [StrOptions({"gp", "mc", "all-action", "bq", "oracle"})],
+        "estimator": [StrOptions({"gp", "mc", "all-action", "bq", "bq2", "oracle"})],
         "regressor": [None, HasMethods(["fit", "predict"])],
         "discount": [Interval(Real, 0, 1, closed="left")],
         "state_discount": ["boolean"],
@@ -340,7 +348,7 @@ class GPPolicyGradient(ParamsMixin):
         ):
             raise ValueError(
                 f"estimator={self.estimator!r} / baseline={self.baseline!r} need a Gaussian "
-                "policy (continuous actions); use 'mc' or 'bq' with a SoftmaxPolicy."
+                "policy (continuous actions); use 'mc', 'bq' or 'bq2' with a SoftmaxPolicy."
             )
         if self.estimator == "oracle" and self.q_function is None:
             raise ValueError("estimator='oracle' needs q_function=callable(S, A, steps).")
@@ -350,8 +358,8 @@ class GPPolicyGradient(ParamsMixin):
         G = data.returns_to_go(gamma)
         weight = data.step_discounts(gamma) if self.state_discount else np.ones(len(data))
         n_ep = data.n_episodes
-        if self.estimator == "bq":
-            grad = self._bq(policy, data, Aa, std)
+        if self.estimator in ("bq", "bq2"):
+            grad = self._bq(policy, data, Aa, std, model=1 if self.estimator == "bq" else 2)
             self.gradient_ = grad
             return grad
         needs_q = self.estimator in ("gp", "all-action") or self.baseline == "gp"
@@ -428,8 +436,8 @@ class GPPolicyGradient(ParamsMixin):
             self.q_model_, self._q_scale, self._s_scale = last
         return base
 
-    def _bq(self, policy, data: Transitions, A, std) -> np.ndarray:
-        """Bayesian quadrature, Model 1 of Ghavamzadeh & Engel (quadratic Fisher kernel)."""
+    def _bq(self, policy, data: Transitions, A, std, model: int = 1) -> np.ndarray:
+        """Bayesian quadrature, Model 1 (quadratic Fisher kernel) or 2 (Fisher kernel)."""
         score = (
             policy.log_prob_gradient(data.states, A)
             if std is None
@@ -443,6 +451,10 @@ class GPPolicyGradient(ParamsMixin):
         Gf = U.T @ U / M
         Gf[np.diag_indices_from(Gf)] += 1e-6 * max(np.trace(Gf) / Gf.shape[0], 1e-12)
         F = U @ np.linalg.solve(Gf, U.T)
+        if model == 2:
+            # GP on R(xi) with k = u^T G^-1 u': the mean gradient is U^T (K + s^2 I)^-1 y
+            noise = float(self.bq_noise) * max(float(np.mean(np.diag(F))), 1e-12)
+            return U.T @ np.linalg.solve(F + noise * np.eye(M), Rp)
         K = (1.0 + F) ** 2
         z = 1.0 + np.diag(F)
         noise = float(self.bq_noise) * float(np.mean(np.diag(K)))
