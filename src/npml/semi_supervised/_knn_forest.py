@@ -59,9 +59,11 @@ if HAVE_NUMBA:
     from numba import types
     from numba.extending import overload
 
-    # The distance sums may be reassociated (vectorised): the forest measured 10-15% faster
-    # on 10^5 10-D rows.  Not numba's full fastmath: the lists start at +inf, and "no infs"
-    # would let the compiler drop the comparisons against it.
+    # The distance sums may be reassociated (vectorised): the forest measured 14% / 24%
+    # faster on 10^5 10-D moons / blobs (6 runs each, alternating); on 10^5 tf-idf rows no
+    # difference stood out of the machine's noise (14-20 s a run either way).  Not numba's
+    # full fastmath: the lists start at +inf, and "no infs" would let the compiler drop the
+    # comparisons against it.
     _SUMS = {"reassoc", "contract", "nsz"}
 
     # Row access, specialised at compile time on the data's type: a 2-D array (dense rows)
@@ -529,15 +531,20 @@ def forest_knn(
     n_neighbors : int
         k, 1 <= k < n_samples.
     n_trees : int or None, default=None
-        Random-projection trees of the initial candidates; ``None``: 8 for dense rows, 16
+        Random-projection trees of the initial candidates; ``None``: 8 for dense rows, 10
         for sparse ones.
     leaf_size : int or None, default=None
-        Largest leaf; ``None``: ``max(2 k, 16)`` for dense rows, ``max(4 k, 32)`` for
+        Largest leaf; ``None``: ``max(2 k, 16)`` for dense rows, ``max(6 k, 64)`` for
         sparse ones.  Sparse rows need the larger forest: on tf-idf rows of a 10,000-word
         vocabulary and 20 topics (5·10^4 rows, a workload the defaults were not tuned on)
         4 trees of 20 rows put 94% of neighbours in the row's class against 99.5% for the
         exact graph, and label propagation on that graph reached 0.949 accuracy against
         0.9997; 16 trees of 40 rows reached 0.9992 in 10.6 s, where NN-descent took 18.6 s.
+        10 trees of 64 rows replaced them: fewer, larger leaves halve the splitting (every
+        level of every tree reads all rows) for about as many leaf pairs; on the 10^5
+        benchmark tf-idf rows (2,000 words) the search took 14.3 s against 16.5 s (medians
+        of 3, alternating), with 99.90% of neighbours in the row's class either way, and on
+        the 10,000-word rows 99.18% against 99.20%.
     max_iter : int, default=4
         Rounds of neighbour exploration at most.  On 10^5 tf-idf rows (2000 words) 4 rounds
         found 99.8% of neighbours in the row's class (the exact graph: 99.9%) in about half
@@ -565,10 +572,10 @@ def forest_knn(
     if k >= n:
         raise ValueError(f"n_neighbors must be below the number of rows ({n}); got {k}.")
     if n_trees is None:
-        n_trees = 16 if sparse else 8
+        n_trees = 10 if sparse else 8
     n_trees = check_int_arg(n_trees, "n_trees", low=0)
     if leaf_size is None:
-        leaf_size = max(4 * k, 32) if sparse else max(2 * k, 16)
+        leaf_size = max(6 * k, 64) if sparse else max(2 * k, 16)
     leaf_size = check_int_arg(leaf_size, "leaf_size", low=2)
     max_iter = check_int_arg(max_iter, "max_iter", low=0)
     delta = check_scalar_arg(delta, "delta", low=0.0)
