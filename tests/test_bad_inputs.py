@@ -748,6 +748,7 @@ def _specs() -> list[Spec]:
         "n_folds": Int(2, low=2),
         "reuse": Fixed(False, "a flag"),
         "capacity": Int(50, low=1),
+        "action_length_scale_bounds": Fixed((0.3, 10.0), "a (low, high) pair"),
         "bq_noise": Real(0.1, 0.0, include_low=False),
         "q_function": Fixed(None, "None or a callable"),
         "hyperparameters": Opt("first", ("first", "every")),

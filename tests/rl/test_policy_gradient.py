@@ -184,6 +184,22 @@ def test_bayesian_quadrature_model_2_is_shrunk_path_reinforce(discrete):
     np.testing.assert_allclose(g, U.T @ y / (M + s2), rtol=1e-4)
 
 
+def test_action_length_scale_bounds_reach_the_gp_and_are_validated():
+    task = LinearQuadraticTask()
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+    d = _batch(task, 8, 2)
+    est = GPPolicyGradient("gp", action_length_scale_bounds=(0.3, 1.0), capacity=60)
+    est.gradient(policy, d)
+    ls = np.asarray(est.q_model_.kernel_.k2.length_scale)
+    assert 0.3 <= ls[-1] <= 1.0  # the action's length scale stays inside its bounds
+    fresh = GPPolicyGradient("gp", action_length_scale_bounds=(0.3, 1.0))
+    assert fresh.default_regressor(2, 1).kernel.k2.length_scale[-1] == pytest.approx(0.7)
+    assert GPPolicyGradient().default_regressor(2, 1).kernel.k2.length_scale[-1] == 2.0
+    for bad in [(1.0,), (1.0, 0.5), (0.0, 1.0), (0.3, np.nan), "wide"]:
+        with pytest.raises(ValueError, match="action_length_scale_bounds"):
+            GPPolicyGradient("gp", action_length_scale_bounds=bad).gradient(policy, d)
+
+
 def test_conventions_clone_repr_and_bad_input():
     est = GPPolicyGradient("mc", baseline="crossfit", n_folds=3)
     assert clone(est).get_params() == est.get_params()

@@ -449,28 +449,6 @@ def _estimators(discount: float, reg, reg_a1) -> dict:
     }
 
 
-def _a1_regressor(n_states: int, n_actions: int, random_state: int):
-    """:meth:`GPPolicyGradient.default_regressor` with the action length scales bounded by
-    one policy std instead of ten (so the fit cannot make Q_GP flat in the action)."""
-    from sklearn.gaussian_process.kernels import RBF, ConstantKernel
-
-    from ..gaussian_process import SparseOnlineGPRegressor
-
-    bounds = np.array([(1e-2, 1e2)] * n_states + [(0.3, 1.0)] * n_actions)
-    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
-        np.r_[np.ones(n_states), 0.7 * np.ones(n_actions)], length_scale_bounds=bounds
-    )
-    return SparseOnlineGPRegressor(
-        kernel,
-        alpha=0.1,
-        capacity=200,
-        tol=1e-3,
-        optimizer="fmin_l_bfgs_b",
-        n_optimizer_samples=200,
-        random_state=random_state,
-    )
-
-
 def _sparse_copy(fit: GPPolicyGradient):
     """The sparse on-line GP (150 basis vectors) with the hyperparameters ``fit`` learned."""
     from ..gaussian_process import SparseOnlineGPRegressor
@@ -548,10 +526,9 @@ def pg_variance_gym(ctx: Context) -> dict:
         fit.gradient(policy, pilot)
         fit_a1 = GPPolicyGradient(
             "gp",
-            regressor=_a1_regressor(
-                pilot.states.shape[1], policy.n_actions, ctx.seed_for(f"{task}-gp")
-            ),
             discount=g,
+            action_length_scale_bounds=(0.3, 1.0),
+            random_state=ctx.seed_for(f"{task}-gp"),
         )
         fit_a1.gradient(policy, pilot)
         ests = _estimators(g, _sparse_copy(fit), _sparse_copy(fit_a1))

@@ -123,6 +123,11 @@ class GPPolicyGradient(ParamsMixin):
         spread; needs a regressor with ``partial_fit``).
     capacity : int, default=200
         Basis vectors of the default GP.
+    action_length_scale_bounds : (float, float), default=(0.3, 10.0)
+        Bounds of the default GP's action length scales, in policy stds (``0 < low <
+        high``): above 10 stds Q_GP is nearly flat in the action and eq. (4) loses the
+        action's signal; ``(0.3, 1.0)`` forces the GP to resolve the action within one std.
+        The fit starts at 2 stds, or at 0.7 of ``high`` when that is less.
     bq_noise : float, default=0.1
         Bayesian quadrature: noise variance relative to the mean diagonal of the kernel.
     q_function : callable or None, default=None
@@ -163,6 +168,7 @@ class GPPolicyGradient(ParamsMixin):
         "n_folds": [Interval(Integral, 2, None, closed="left")],
         "reuse": ["boolean"],
         "capacity": [Interval(Integral, 1, None, closed="left")],
+        "action_length_scale_bounds": [tuple, list],
         "bq_noise": [Interval(Real, 0, None, closed="neither")],
         "q_function": [None, callable],
         "hyperparameters": [StrOptions({"first", "every"})],
@@ -180,6 +186,7 @@ class GPPolicyGradient(ParamsMixin):
         n_folds=2,
         reuse=False,
         capacity=200,
+        action_length_scale_bounds=(0.3, 10.0),
         bq_noise=0.1,
         q_function=None,
         hyperparameters="first",
@@ -193,6 +200,7 @@ class GPPolicyGradient(ParamsMixin):
         self.n_folds = n_folds
         self.reuse = reuse
         self.capacity = capacity
+        self.action_length_scale_bounds = action_length_scale_bounds
         self.bq_noise = bq_noise
         self.q_function = q_function
         self.hyperparameters = hyperparameters
@@ -209,9 +217,11 @@ class GPPolicyGradient(ParamsMixin):
             return SparseOnlineGPRegressor(
                 kernel, alpha=noise, capacity=self.capacity, tol=1e-3, optimizer=None
             )
-        bounds = np.array([(1e-2, 1e2)] * n_states + [(0.3, 10.0)] * n_actions)
+        lo, hi = self._action_bounds()
+        bounds = np.array([(1e-2, 1e2)] * n_states + [(lo, hi)] * n_actions)
+        start = float(np.clip(2.0, lo, 0.7 * hi))
         kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
-            np.r_[np.ones(n_states), 2.0 * np.ones(n_actions)], length_scale_bounds=bounds
+            np.r_[np.ones(n_states), start * np.ones(n_actions)], length_scale_bounds=bounds
         )
         return SparseOnlineGPRegressor(
             kernel,
@@ -222,6 +232,16 @@ class GPPolicyGradient(ParamsMixin):
             n_optimizer_samples=200,
             random_state=self.random_state,
         )
+
+    def _action_bounds(self) -> tuple[float, float]:
+        b = self.action_length_scale_bounds
+        if not isinstance(b, (tuple, list)) or len(b) != 2:
+            raise ValueError(
+                f"action_length_scale_bounds must be a pair (low, high) of policy stds; got {b!r}."
+            )
+        lo = check_scalar_arg(b[0], "action_length_scale_bounds[0]", low=0.0, include_low=False)
+        hi = check_scalar_arg(b[1], "action_length_scale_bounds[1]", low=lo, include_low=False)
+        return float(lo), float(hi)
 
     def _inputs(self, policy, S, A, std) -> np.ndarray:
         mean, scale = self._s_scale
@@ -336,6 +356,7 @@ class GPPolicyGradient(ParamsMixin):
 
     def _gradient(self, policy, data, A, R, episode_length, std):
         self._validate_params()
+        self._action_bounds()
         if not (hasattr(policy, "log_prob_gradient") and hasattr(policy, "n_params")):
             raise ValueError(
                 "policy must be an npml.rl policy (LinearGaussianPolicy, RBFNetworkPolicy, "
