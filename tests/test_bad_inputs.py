@@ -1416,6 +1416,22 @@ def _specs() -> list[Spec]:
             call=lambda **kw: _no_fold(sim.prescribed_pivot_orbit(**kw)),
         )
     )
+    ball = np.array([[0.2, 0.0, 0.0], [0.05, -0.1, 0.02]])
+    add(
+        Spec(
+            "sim.string_pivot",
+            sim.string_pivot,
+            {
+                "ball_position": Arr(ball, ndim=(1, 2), fixed_axes=(1,)),
+                "ball_velocity": Arr(ball * 10, fixed_axes=(0, 1)),
+                "ball_acceleration": Arr(ball * 100, fixed_axes=(0, 1)),
+                "string_length": Real(0.2, 0.0, include_low=False),
+                "drag": Real(0.02, 0.0),
+                "ball_mass": Real(0.1, 0.0, include_low=False),
+                "gravity": Real(9.81, 0.0, include_low=False),
+            },
+        )
+    )
     add(
         Spec(
             "sim.KinematicModel",

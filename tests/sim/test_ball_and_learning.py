@@ -23,6 +23,7 @@ from npml.sim import (
     make_simulation,
     prescribed_pivot_orbit,
     render_available,
+    string_pivot,
     track,
     wam_spec,
 )
@@ -81,6 +82,96 @@ def test_prescribed_pivot_shows_the_saddle_and_the_stable_orbit():
     saddle = prescribed_pivot_orbit(0.10, 0.62, 12.0)
     assert stable["error"][-1] < 0.01
     assert saddle["error"][-1] > 0.03 and saddle["radius"][-1] < 0.08
+
+
+@pytest.mark.parametrize(
+    "radius, omega, drag",
+    [(0.2, FAST, 0.02), (0.1, FAST, 0.2), (0.15, -3.0, 0.05), (0.2, 2 * np.pi / 24, 0.02)],
+)
+def test_string_pivot_on_a_circle_is_the_steady_flange_circle(radius, omega, drag):
+    # independent: conical_pendulum_orbit's closed form (whose stability the MuJoCo run of
+    # prescribed_pivot_orbit checks), the flange ahead of the ball along its motion
+    th = np.linspace(0.0, 2 * np.pi, 7)
+    e_r = np.stack([np.cos(th), np.sin(th), 0 * th], 1)
+    e_t = np.sign(omega) * np.stack([-np.sin(th), np.cos(th), 0 * th], 1)
+    b = radius * e_r
+    p = string_pivot(b, abs(omega) * radius * e_t, -(omega**2) * b, drag=drag)
+    o = conical_pendulum_orbit(radius, abs(omega), drag=drag)
+    want = o["flange_radial"] * e_r + o["flange_ahead"] * e_t + [0.0, 0.0, o["drop"]]
+    np.testing.assert_allclose(p, want, atol=1e-12)
+    # one instant as a vector: the same row
+    np.testing.assert_allclose(
+        string_pivot(b[2], e_t[2], b[2], drag=drag),
+        string_pivot(b[2:3], e_t[2:3], b[2:3], drag=drag)[0],
+        rtol=1e-15,
+    )
+
+
+def test_string_pivot_is_newtons_law_on_the_ball():
+    # the defining equation: a taut string of length L pulls along itself, m a = T u - m g
+    # e_z - b v with T >= 0; for any motion, and vertical where no pull is wanted
+    rng = np.random.default_rng(3)
+    m, L, g, drag = 0.3, 0.5, 9.0, 0.06
+    b, v, a = rng.normal(size=(3, 20, 3)) * [[[1.0]], [[2.0]], [[8.0]]]
+    p = string_pivot(b, v, a, string_length=L, drag=drag, ball_mass=m, gravity=g)
+    d = p - b
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), L, rtol=1e-12)
+    T = m * np.linalg.norm(a + drag / m * v + [0.0, 0.0, g], axis=1)  # the tension
+    np.testing.assert_allclose(
+        T[:, None] * d / L - m * g * np.array([0.0, 0.0, 1.0]) - drag * v, m * a, atol=1e-12
+    )
+    free = string_pivot(
+        b, v, -drag / m * v - [0.0, 0.0, g], string_length=L, drag=drag, ball_mass=m, gravity=g
+    )
+    np.testing.assert_allclose(free, b + np.array([0.0, 0.0, L]), atol=1e-12)
+    with pytest.raises(ValueError, match=r"^ball_velocity must"):
+        string_pivot(b, v[:-1], a)
+    with pytest.raises(ValueError, match=r"^ball_position must"):
+        string_pivot(b[:, :2], v[:, :2], a[:, :2])
+
+
+def test_string_pivot_drives_the_ball_along_a_prescribed_motion():
+    # direct simulation: a mocap pivot moved by string_pivot along a wanted ball motion (an
+    # ellipse, not a steady orbit: the string's tilt changes through each turn) moves the
+    # MuJoCo ball along it
+    import mujoco
+
+    from npml.sim._models import _add_ball
+
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.worldbody.add_body(name="link0", mocap=True).add_site(name="ee")
+    _add_ball(spec, "tendon", 0.20, 0.1, 0.025, 1, 0.02)
+    model = spec.compile()
+    A, B, w = 0.15, 0.08, 6.0
+
+    def motion(t):
+        s, c = np.sin(w * t), np.cos(w * t)
+        return (
+            np.array([A * s, B * (1 - c), 0.0]),
+            np.array([A * w * c, B * w * s, 0.0]),
+            np.array([-A * w * w * s, B * w * w * c, 0.0]),
+        )
+
+    def worst_error(pivot):
+        d = mujoco.MjData(model)
+        b, v, _ = motion(0.0)
+        d.qpos[:3], d.qpos[3:7], d.qvel[:3] = b, [1.0, 0.0, 0.0, 0.0], v
+        d.mocap_pos[0] = pivot(*motion(0.0))
+        mujoco.mj_forward(model, d)
+        err = []
+        for _ in range(1000):  # 2 s
+            d.mocap_pos[0] = pivot(*motion(d.time + 0.002))
+            mujoco.mj_step(model, d)
+            err.append(np.linalg.norm(d.qpos[:3] - motion(d.time)[0]))
+        return max(err)
+
+    # mm on an ellipse 30 cm across at up to 0.9 m/s (a free swing of a few mm grows from
+    # the tendon limit's compliance: nothing damps it but the drag); the pivot straight
+    # above the wanted ball misses it by centimetres
+    assert worst_error(string_pivot) < 0.01
+    assert worst_error(lambda b, v, a: b + np.array([0.0, 0.0, 0.2])) > 0.05
 
 
 # ------------------------------------------------------------------ exact ball models

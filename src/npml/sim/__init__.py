@@ -31,6 +31,7 @@ from ._ball import (
     HangingBallModel,
     conical_pendulum_orbit,
     prescribed_pivot_orbit,
+    string_pivot,
 )
 from ._control import ComputedTorqueController, DampedLeastSquaresIK, LearnedIK, PDController
 from ._loop import TaskReference, TrackingLog, joint_jerk, track
@@ -82,6 +83,7 @@ __all__ = [
     "prescribed_pivot_orbit",
     "render_available",
     "source_arm_spec",
+    "string_pivot",
     "track",
     "wam_spec",
 ]

@@ -21,7 +21,9 @@ kappa^2)``, ``kappa^2 = (omega^4 + beta^2 omega^2) / g^2``, and the flange sits
 of it along the motion.  :func:`conical_pendulum_orbit` gives these numbers and which
 branch of solutions the orbit lies on; :func:`prescribed_pivot_orbit` checks in MuJoCo
 whether the orbit is *stable* (a steady orbit on the middle branch is a saddle: no periodic
-flange motion holds the ball there).
+flange motion holds the ball there).  :func:`string_pivot` inverts the ball's dynamics for
+any motion, not only a steady orbit: where the top of a taut string must be for the ball to
+have a given acceleration (on the steady orbit, the flange circle above).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ __all__ = [
     "HangingBallModel",
     "conical_pendulum_orbit",
     "prescribed_pivot_orbit",
+    "string_pivot",
 ]
 
 GRAVITY = 9.81
@@ -252,6 +255,68 @@ class ConicalPendulumModel:
         p, J = self.model._position_and_jacobian(q)
         b, D = self._solve(p)
         return b, D @ J
+
+
+def _string_pivot(b, v, a, L, beta, g):
+    """Unchecked :func:`string_pivot` on arrays of shape (..., 3): the controllers' hot path."""
+    # Newton on the ball: a = (T / m) u - g e_z - beta v, so u is along a + g e_z + beta v
+    f = a + beta * v
+    f[..., 2] += g
+    # scaled before the norm: overflow-scale accelerations still give a direction
+    big = np.max(np.abs(f), axis=-1, keepdims=True)
+    f = f / np.where(big > 0, big, 1.0)
+    norm = np.linalg.norm(f, axis=-1, keepdims=True)
+    # free fall (no pull wanted): the string's direction is undefined; keep it vertical
+    u = np.where(big * norm > 1e-9, f / np.where(norm > 0, norm, 1.0), [0.0, 0.0, 1.0])
+    return b + L * u
+
+
+def string_pivot(
+    ball_position,
+    ball_velocity,
+    ball_acceleration,
+    *,
+    string_length: float = 0.20,
+    drag: float = 0.02,
+    ball_mass: float = 0.1,
+    gravity: float = GRAVITY,
+) -> np.ndarray:
+    """Where the top of a taut string must be for the ball to move as given.
+
+    The inverse of the ball's dynamics: a string can only pull along itself, so Newton's law
+    ``m a = T u - m g e_z - b v`` (``u``: the unit vector from the ball to the pivot,
+    ``T >= 0`` the tension, ``b`` the linear drag) puts ``u`` along ``a + g e_z + (b / m)
+    v`` and the pivot at ``position + L u``.  On a steady horizontal circle (``a`` the
+    centripetal acceleration) this is the flange circle of :func:`conical_pendulum_orbit`,
+    at the ball's phase; with a ball-error feedback in ``a`` it is the flange command of a
+    controller that steers the ball through the string (``npml.rl.tasks``'s fast-circle
+    oracle).  Where ``a + g e_z + (b / m) v`` vanishes (free fall: no pull wanted) the string
+    is taken vertical.
+
+    Parameters
+    ----------
+    ball_position, ball_velocity, ball_acceleration : array-like of shape (3,) or (n, 3)
+        The ball's motion (m, m/s, m/s^2), one row per instant.
+    string_length, drag, ball_mass, gravity : float
+        ``L`` (m), linear drag (N s/m), ball mass (kg), ``g`` (m/s^2), as in
+        :func:`conical_pendulum_orbit`.
+
+    Returns
+    -------
+    pivot : ndarray of the shape of ``ball_position``
+        The string's top (m).
+    """
+    b = check_array_arg(ball_position, "ball_position", ndim=(1, 2))
+    if b.shape[-1] != 3:
+        raise ValueError(f"ball_position must have 3 columns (x, y, z); got shape {b.shape}.")
+    v = check_array_arg(ball_velocity, "ball_velocity", shape=b.shape)
+    a = check_array_arg(ball_acceleration, "ball_acceleration", shape=b.shape)
+    L = check_scalar_arg(string_length, "string_length", low=0.0, include_low=False)
+    beta = check_scalar_arg(drag, "drag", low=0.0) / check_scalar_arg(
+        ball_mass, "ball_mass", low=0.0, include_low=False
+    )
+    g = check_scalar_arg(gravity, "gravity", low=0.0, include_low=False)
+    return _string_pivot(b, v, a, L, beta, g)
 
 
 def prescribed_pivot_orbit(
