@@ -6,11 +6,13 @@ import pytest
 
 import npml.envs  # noqa: F401
 from npml.rl.tasks import (
+    BALL_ORACLES,
     TASKS,
     ReachFeatures,
     TrackingPolicy,
     make_learner,
     wam_ball_reference,
+    wam_ball_tracking_reference,
     wam_reach_reference,
     wam_track_reference,
 )
@@ -298,3 +300,34 @@ def test_wam_ball_fast_task_runs_the_fast_circle():
     assert make_learner("wam-ball", "mc", seed=0).env == "npml/WAMBallCircle-v0"
     with pytest.raises(ValueError, match=r"^period must"):
         wam_ball_reference(1, period=0.0)
+
+
+def test_wam_ball_tracking_oracle_follows_the_fast_circle():
+    # one seeded episode of each law on the fast circle: the PD law on the ball holds it
+    # near the centre, 0.2 m off; steered through the string it runs on the circle, the
+    # flange on the small steady circle of the outer branch
+    ref = wam_ball_reference(1, **BALL_ORACLES["wam-ball-fast"])
+    assert ref["pd_mean_distance"] > 0.15
+    # seed 0: 1.9 mm and -19 (aiming at the current phase instead of one step ahead: 19 mm)
+    assert ref["tracking_mean_distance"] < 0.006
+    assert ref["tracking"] > -40 and ref["tracking"] > ref["pd"] + 400
+    assert ref["steady_flange_radius"] == pytest.approx(0.0199, abs=1e-4)
+    assert abs(ref["tracking_mean_flange_radius"] - ref["steady_flange_radius"]) < 0.003
+
+
+def test_wam_ball_tracking_oracle_follows_the_slow_circle():
+    # the same law on the slow circle: the ball hangs under the flange (the steady flange
+    # circle is the ball's own) and follows the target better than the PD law's -118
+    slow = wam_ball_tracking_reference(1, period=24.0)  # seed 0: -12, 0.7 mm
+    assert slow["tracking"] > -30 and slow["tracking_mean_distance"] < 0.003
+    assert abs(slow["tracking_mean_flange_radius"] - 0.2) < 0.005
+
+
+def test_wam_ball_tracking_oracle_refuses_bad_input():
+    for name in ("n_episodes", "period", "kp", "kv", "kd", "ball_kp", "ball_kd", "ramp"):
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            wam_ball_tracking_reference(**{name: -1})
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            wam_ball_tracking_reference(**{name: np.nan})
+    with pytest.raises(ValueError, match=r"^tracking must"):
+        wam_ball_reference(1, tracking="yes")

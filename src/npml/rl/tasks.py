@@ -24,7 +24,9 @@ slow 20 cm circle; a :class:`TrackingPolicy` on the ball's error, ``layout="ball
 ball's error, :func:`wam_ball_reference`), ``"wam-ball-log"`` (the same with the stiffness
 log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive),
 ``"wam-ball-fast"`` (the report's fast circle, 0.62 s per revolution, ``period=0.62``;
-"solved" at -954, twice its oracle's return), ``"lq"`` (``npml/LinearQuadratic-v0``, the
+"solved" at -954, twice the return of the PD law on the ball's error, which does not track
+that circle; its oracle steers the ball through the string,
+:func:`wam_ball_tracking_reference`), ``"lq"`` (``npml/LinearQuadratic-v0``, the
 oracle).
 """
 
@@ -51,6 +53,7 @@ __all__ = [
     "first_step_reaching",
     "make_learner",
     "wam_ball_reference",
+    "wam_ball_tracking_reference",
     "wam_reach_reference",
     "wam_track_reference",
 ]
@@ -489,6 +492,7 @@ def wam_ball_reference(
     kd: float = 1.0,
     in_class_k=(2.0, 2.0, 10.0),
     period: float = 24.0,
+    tracking: bool = False,
 ) -> dict:
     """Returns on ``npml/WAMBallCircle-v0`` of fixed controllers: the oracle of the ball task.
 
@@ -521,6 +525,9 @@ def wam_ball_reference(
         Stiffness gains of the in-class policy (20, 20 and 100 N/m).
     period : float, default=24.0
         Seconds per revolution of the target.
+    tracking : bool, default=False
+        Also run the ball steered through the string (:func:`wam_ball_tracking_reference`,
+        its default gains, the same episodes and period): the fast circle's oracle.
 
     Returns
     -------
@@ -529,7 +536,8 @@ def wam_ball_reference(
         "pd_mean_distance": mean ball-to-target distance of the PD controller over the
         second half of each episode (m), "pd_mean_swing": mean horizontal distance of the
         ball from the flange over the same half (m; 0 for a ball hanging still),
-        "pd_mean_sag": mean height of the target above the ball over the same half (m)}``.
+        "pd_mean_sag": mean height of the target above the ball over the same half (m)}``,
+        and with ``tracking`` the entries of :func:`wam_ball_tracking_reference`.
     """
     n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
     K = np.array(
@@ -538,6 +546,8 @@ def wam_ball_reference(
     kv = check_scalar_arg(kv, "kv", low=0.0)
     kd = check_scalar_arg(kd, "kd", low=0.0)
     period = check_scalar_arg(period, "period", low=0.0, include_low=False)
+    if not isinstance(tracking, bool | np.bool_):
+        raise ValueError(f"tracking must be True or False; got {tracking!r}.")
     policy = TASKS["wam-ball"].make_policy()
     k_in = check_array_arg(in_class_k, "in_class_k", ndim=(0, 1))
     if k_in.size not in (1, 3):
@@ -566,7 +576,175 @@ def wam_ball_reference(
     halves = np.array([t[len(t) // 2 :].mean(0) for t in traces["pd"]])
     for i, key in enumerate(("pd_mean_distance", "pd_mean_swing", "pd_mean_sag")):
         out[key] = float(halves[:, i].mean())
+    if tracking:
+        out.update(wam_ball_tracking_reference(n_episodes, period=period))
     return out
+
+
+def wam_ball_tracking_reference(
+    n_episodes: int = 10,
+    *,
+    period: float = 0.62,
+    kp: float = 2000.0,
+    kv: float = 40.0,
+    kd: float = 2.0,
+    ball_kp: float = 0.0,
+    ball_kd: float = 2.0,
+    ramp: float = 1.0,
+) -> dict:
+    """Returns on ``npml/WAMBallCircle-v0`` of the ball steered through the string: the
+    oracle of the fast circle (task ``"wam-ball-fast"``).
+
+    ``"tracking"``: a model-based inverse of the string pendulum with a Jacobian-transpose
+    PD law on the *flange*.  The ball's wanted acceleration is the reference's plus a PD on
+    the ball's error, ``a = a_ref + ball_kp (x_ref - x_ball) + ball_kd (v_ref - v_ball)``;
+    the flange is commanded to where the top of a taut string must be for the ball to have
+    it, ``p = x_ref + L u``, ``u`` along ``a + g e_z + (b / m) v_ball``
+    (:func:`npml.sim.string_pivot`).  With no error ``p`` runs on the steady flange circle of
+    :func:`npml.sim.conical_pendulum_orbit` at the target's phase (at 0.62 s per revolution
+    a 2 cm circle on the ball's side of the axis, 8.6 cm above it: the outer branch, whose
+    orbit is stable); a ball off the reference is pulled back by the string's tension
+    (about ``T / (m L) = 113 /s^2`` on the fast circle), so ``ball_kp`` may stay 0 and
+    ``ball_kd`` damps the free swing.  The flange follows ``p`` by the law of
+    :func:`wam_track_reference` plus the steady circle's acceleration through the flange's
+    task-space inertia, ``tau = J^T (kp (p - x) + kv (v_p - J qd) + (J M^-1 J^T)^-1 a_p) -
+    kd qd`` (``v_p``, ``a_p``: the steady circle's velocity and acceleration; ``kd`` capped
+    on each joint at its rotor inertia over the 10 ms step, since a larger damping held for
+    a step makes the light wrist chatter at its torque limits).  The law aims one step ahead
+    (the action is held for the step and the reward read at its end).  The reference is the
+    target grown from the circle's centre over the first ``ramp`` seconds (a cosine blend at
+    the target's phase), so that the ball hanging at rest is not asked to jump 20 cm to
+    2 m/s at once.  Episodes seeded ``0 .. n_episodes - 1``.
+
+    Hand-tuned at 0.62 s on seeds 0 and 1 (mean return).  The first law (``ball_kp`` 25,
+    ``ball_kd`` 10, no damping cap, no inertia feed-forward, aiming at the current phase)
+    returned -694 on seed 0: the wrist chattered at its torque limits and the ball never
+    caught the circle.  With the cap, at ``ramp`` 3: ``ball_kd`` 0 -115 (the swing
+    undamped, 33 mm mean distance), 1 -38, 2 -36.5, 3 -38 (2.8 mm), 5 -43, 8 -50; at
+    ``ball_kd`` 3, aiming 0, 5 or 15 ms ahead instead of 10 -71 (19 mm), -51 or -58, and no
+    inertia feed-forward -56 (the flange lags its circle); at ``ball_kd`` 2, ``ball_kp`` 10
+    -49, 30 -232, 60 -587 (stiffer than the string's own pull, the loop through the arm
+    pumps the swing), flange ``kp`` 1000 -79, 3000 -47, ``kv`` 20 or 80 -37 or -36,
+    ``kd`` 1 or 5 -43 or -48.  ``ramp`` (with
+    ``ball_kd`` 2) 0: -68, 0.25: -29 (-23 and -35), 0.5: -51 (-16 and -86: too short to
+    catch the orbit every time), 0.75: -17, 1: -18.5, 1.5: -22, 2: -26, 3: -36.5, 4: -48
+    (the ball is off the circle while the reference grows).  At ``ramp`` 1, ``ball_kd`` 1
+    or 3 -26 or -19, ``ball_kp`` 3 -22, ``kv`` 80 -20.  Over the 10 default episodes at
+    0.62 s: -19.5 (-17.1 to -24.9; 2.0 mm mean ball distance over the second half, the
+    flange on a 20.2 mm circle against the steady orbit's 19.9 mm) against -477 for
+    :func:`wam_ball_reference`'s PD law on the ball (195 mm); at 24 s -12.1 (0.7 mm)
+    against its -118.
+
+    Parameters
+    ----------
+    n_episodes : int, default=10
+    period : float, default=0.62
+        Seconds per revolution of the target (the environment's ``period``).
+    kp, kv, kd : float
+        Flange stiffness (N/m), task-space feed-forward and damping gain (N s/m) and joint
+        damping (N m s/rad).
+    ball_kp, ball_kd : float
+        Ball-error stiffness (1/s^2) and damping (1/s) of the wanted acceleration.
+    ramp : float, default=1.0
+        Seconds over which the reference grows from the centre onto the circle (0: none).
+
+    Returns
+    -------
+    dict
+        ``{"tracking": mean return, "tracking_mean_distance": mean ball-to-target distance
+        over the second half of each episode (m), "tracking_mean_flange_radius": mean
+        distance of the flange from the circle's axis over the same half (m),
+        "steady_flange_radius": that of the steady orbit (m, signed as in
+        :func:`npml.sim.conical_pendulum_orbit`)}``.
+    """
+    from ..envs._wam import WAMBallCircleEnv
+    from ..sim import conical_pendulum_orbit
+
+    n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
+    period = check_scalar_arg(period, "period", low=0.0, include_low=False)
+    kp = check_scalar_arg(kp, "kp", low=0.0)
+    kv = check_scalar_arg(kv, "kv", low=0.0)
+    kd = check_scalar_arg(kd, "kd", low=0.0)
+    ball_kp = check_scalar_arg(ball_kp, "ball_kp", low=0.0)
+    ball_kd = check_scalar_arg(ball_kd, "ball_kd", low=0.0)
+    ramp = check_scalar_arg(ramp, "ramp", low=0.0)
+    centre = np.array(WAMBallCircleEnv.CENTRE)
+
+    def trace(obs, info):
+        return info["distance"], float(np.hypot(*(obs[14:16] - centre[:2])))
+
+    rule = _ball_tracking(period, kp, kv, kd, ball_kp, ball_kd, ramp)
+    returns, traces = _controller_episodes(
+        "npml/WAMBallCircle-v0",
+        {"tracking": rule},
+        n_episodes,
+        trace=trace,
+        env_kwargs={"period": period},
+    )
+    halves = np.array([t[len(t) // 2 :].mean(0) for t in traces["tracking"]])
+    return {
+        "tracking": float(np.mean(returns["tracking"])),
+        "tracking_mean_distance": float(halves[:, 0].mean()),
+        "tracking_mean_flange_radius": float(halves[:, 1].mean()),
+        "steady_flange_radius": conical_pendulum_orbit(0.20, 2 * np.pi / period)["flange_radius"],
+    }
+
+
+def _ball_tracking(
+    period: float, kp: float, kv: float, kd: float, ball_kp: float, ball_kd: float, ramp: float
+):
+    """The law of :func:`wam_ball_tracking_reference`: ``rule(obs, sim) -> action``."""
+    import mujoco
+
+    from ..envs._wam import WAMBallCircleEnv
+    from ..sim import WAM_ARMATURE
+    from ..sim._ball import GRAVITY, _string_pivot
+
+    # the ball of the environment's model (npml.sim.wam_spec's defaults)
+    L, beta = 0.20, 0.02 / 0.1
+    centre = np.array(WAMBallCircleEnv.CENTRE)
+    omega = 2 * np.pi / period
+    # the action is held for the environment's 10 ms step and the reward read at its end:
+    # the law aims one step ahead (the target's phase then; 19 mm mean ball distance on the
+    # fast circle aiming at the current phase, 2 mm one step ahead)
+    lead = 0.01
+    c, s = np.cos(omega * lead), np.sin(omega * lead)
+    ahead = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    # joint damping held for a 10 ms step is stable only below 2 I / 10 ms: the wrist's
+    # inertia (about its rotors', 3e-4 to 4e-3 kg m^2) caps it there, or the wrist chatters
+    # at its torque limits, its velocities flipping sign every step
+    kd = np.minimum(kd, WAM_ARMATURE / lead)
+
+    def rule(obs, sim):
+        J = sim.ee_jacobian()
+        qd, flange, ball = obs[7:14], obs[14:17], obs[17:20]
+        # the target about the centre and its velocity, one step ahead
+        r, dr = ahead @ (obs[20:23] - centre), ahead @ obs[23:26]
+        t = sim.time + lead
+        if t < ramp:
+            c, s = np.cos(np.pi * t / ramp), np.sin(np.pi * t / ramp)
+            w, dw, ddw = 0.5 - 0.5 * c, 0.5 * np.pi / ramp * s, 0.5 * (np.pi / ramp) ** 2 * c
+        else:
+            w, dw, ddw = 1.0, 0.0, 0.0
+        x_ref = centre + w * r
+        v_ref = dw * r + w * dr
+        a_ref = (ddw - w * omega**2) * r + 2 * dw * dr
+        v_ball = sim.ball_velocity()
+        a = a_ref + ball_kp * (x_ref - ball) + ball_kd * (v_ref - v_ball)
+        p = _string_pivot(x_ref, v_ball, a, L, beta, GRAVITY)
+        # feed-forward: the steady flange circle's velocity and acceleration (it turns about
+        # the centre), the latter through the flange's task-space inertia (J M^-1 J^T)^-1
+        q = _string_pivot(x_ref, v_ref, a_ref, L, beta, GRAVITY) - centre
+        v_p = np.array([-omega * q[1], omega * q[0], 0.0])
+        a_p = np.array([-(omega**2) * q[0], -(omega**2) * q[1], 0.0])
+        Jf = np.zeros((3, sim.model.nv))  # the ball's free joint: no part of the arm's
+        Jf[:, :7] = J
+        MJ = np.zeros_like(Jf)
+        mujoco.mj_solveM(sim.model, sim.data, MJ, Jf)
+        F = kp * (p - flange) + kv * (v_p - J @ qd) + np.linalg.solve(J @ MJ[:, :7].T, a_p)
+        return (J.T @ F - kd * qd) / sim.torque_limits
+
+    return rule
 
 
 TASKS: dict[str, TaskSetup] = {
@@ -637,11 +815,15 @@ TASKS: dict[str, TaskSetup] = {
         # the report's fast setting, 0.62 s per revolution (the ball at 2 m/s); wam-ball's
         # learner otherwise (linear gains; chosen when log gains from 1 N/m learned too slowly,
         # before the 3 N/m start of wam-ball-log: a fast-circle run with those is not done).
-        # "Solved" at -954, twice the oracle's -477 (wam_ball_reference(period=0.62), its gains
+        # "Solved" at -954, twice the PD law's -477 (wam_ball_reference(period=0.62), its gains
         # swept on seed 0: kp 0-80, kp_z 50-200, kv 0-30, kd 1-3; the laws of kp 6-10 and kv 0
         # returned -476 to -482 and stiffer or feed-forward laws worse: the ball held near the
         # circle's centre, 0.2 m off the target, which scores -480; the PD law does not track the
-        # fast circle)
+        # fast circle).  The task's oracle is the ball steered through the string instead
+        # (wam_ball_tracking_reference: the flange on the string's top for the ball's wanted
+        # acceleration, the steady orbit's 2 cm flange circle once caught): -19.5 over 10
+        # episodes, 2 mm from the target; the threshold was set before it and is kept
+        # (the learner's class, a PD law on the ball, cannot follow the fast circle)
         "npml/WAMBallCircle-v0",
         200_000,
         -954.0,
@@ -657,7 +839,8 @@ TASKS: dict[str, TaskSetup] = {
 }
 
 #: ball tasks -> the :func:`wam_ball_reference` arguments of their oracle (its environment's
-#: period, and gains tuned for it)
+#: period, and gains tuned for it; on the fast circle, where the PD law on the ball does not
+#: track, also the ball steered through the string, the oracle there)
 BALL_ORACLES: dict[str, dict] = {
     "wam-ball": {},
     "wam-ball-log": {},
@@ -667,6 +850,7 @@ BALL_ORACLES: dict[str, dict] = {
         "kp_z": 100.0,
         "kd": 1.0,
         "in_class_k": (1.0, 1.0, 10.0),
+        "tracking": True,
     },
 }
 
