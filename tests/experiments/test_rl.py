@@ -355,7 +355,10 @@ def test_pg_gym_shows_the_fast_ball_task_with_its_own_oracle(tmp_path, monkeypat
     assert "wam_ball_reference" not in m
     ref = m["wam_ball_fast_reference"]  # at 0.62 s per revolution: about -477
     assert -600 < ref["pd"] < -400 and ref["zero"] < -1500
+    assert ref["tracking"] > -40  # its oracle: the ball steered through the string
     assert result.tables[1].columns[2:] == ["wam-ball-fast (to -954)", "wam-ball-fast (to -480)"]
     assert result.tables[1].rows[0][2:] == ["24,000 (1/1 seeds)", "36,000 (1/1 seeds)"]
     judged = next(c for c in result.comparisons if c.quantity.startswith("wam-ball-fast: npml"))
     assert judged.agrees is True and "stiffness 10, 10, 100 N/m" in judged.report
+    assert "PD law: Jacobian-transpose PD" in judged.report
+    assert "the task's oracle, the ball steered through the string" in judged.report

@@ -1306,7 +1306,8 @@ def pg_gym(ctx: Context) -> dict:
     for key in {_WAM_ORACLES[t][0] for t, _ in curves if t in BALL_ORACLES}:
         # the ball tasks' oracle: a hand-tuned Jacobian-transpose PD controller on the ball's
         # error, zero torque and an in-class policy (deterministic; 2400-step episodes, about
-        # 5 s per seed for all three: 1 seed on the quick page, else 10); one per period
+        # 5 s per seed for all three: 1 seed on the quick page, else 10); one per period; on
+        # the fast circle also the ball steered through the string, its oracle there
         from ..rl.tasks import wam_ball_reference
 
         task = next(t for t in BALL_ORACLES if _WAM_ORACLES[t][0] == key)
@@ -1412,7 +1413,8 @@ _REFERENCE = {
     "wam-ball-log": "no published number (wam-ball with the stiffness log-parameterised, so "
     "it stays positive); oracle: the wam-ball one",
     "wam-ball-fast": "no published number (the report's fast ball-on-a-string circle, 0.62 s "
-    "per revolution); oracle: a Jacobian-transpose PD controller on the ball's error",
+    "per revolution); oracle: the ball steered through the string (a model-based inverse of "
+    "the string pendulum, the flange tracked by a Jacobian-transpose PD law)",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
@@ -1421,7 +1423,7 @@ _WAM_ORACLES = {
     "wam-track": ("wam_track_reference", "PD + feed-forward oracle"),
     "wam-ball": ("wam_ball_reference", "PD-on-the-ball oracle"),
     "wam-ball-log": ("wam_ball_reference", "PD-on-the-ball oracle"),
-    "wam-ball-fast": ("wam_ball_fast_reference", "PD-on-the-ball oracle (0.62 s)"),
+    "wam-ball-fast": ("wam_ball_fast_reference", "ball-through-the-string oracle (0.62 s)"),
 }
 
 
@@ -1648,7 +1650,10 @@ def _(m: dict, ctx: Context) -> Result:
         ax.axhline(TASKS[task].solved_at, color="k", ls=":", lw=0.8, label="threshold")
         oracle_key, oracle_label = _WAM_ORACLES.get(task, (None, ""))
         if oracle_key in m:
-            ax.axhline(m[oracle_key]["pd"], color="g", ls=":", lw=0.8, label=oracle_label)
+            # the fast circle's oracle steers the ball through the string (its PD law on the
+            # ball does not track that circle); the other tasks' is their PD law
+            oracle = m[oracle_key].get("tracking", m[oracle_key]["pd"])
+            ax.axhline(oracle, color="g", ls=":", lw=0.8, label=oracle_label)
             ax.axhline(m[oracle_key]["zero"], color="r", ls=":", lw=0.8, label="zero torque")
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("environment steps")
@@ -1817,11 +1822,19 @@ def _(m: dict, ctx: Context) -> Result:
         ref = m[_WAM_ORACLES[task][0]]
         best = _best_npml_final(rows, task)
         k_in = BALL_ORACLES[task].get("in_class_k", (2.0, 2.0, 10.0))
+        steered = (
+            "; the task's oracle, the ball steered through the string (the flange on the "
+            f"string's top for the ball's wanted acceleration) {ref['tracking']:.1f} (mean "
+            f"ball distance {1000 * ref['tracking_mean_distance']:.0f} mm)"
+            if "tracking" in ref
+            else ""
+        )
         comps.append(
             Comparison.judged(
                 f"{task}: npml's best learner against zero torque (the arm sagging under the "
                 "ball's weight, which the gravity compensation leaves out)",
-                f"oracle: Jacobian-transpose PD on the ball's error {ref['pd']:.1f} (mean ball "
+                f"{'PD law' if steered else 'oracle'}: Jacobian-transpose PD on the ball's "
+                f"error {ref['pd']:.1f} (mean ball "
                 f"distance {1000 * ref['pd_mean_distance']:.0f} mm over each episode's second "
                 f"half, the ball swinging {1000 * ref['pd_mean_swing']:.0f} mm off the "
                 f"flange and hanging {1000 * ref['pd_mean_sag']:.0f} mm low), zero torque "
@@ -1829,7 +1842,7 @@ def _(m: dict, ctx: Context) -> Result:
                 "(TrackingPolicy on the ball, stiffness "
                 + ", ".join(f"{10 * k:g}" for k in k_in)
                 + " N/m, no exploration) "
-                f"{ref['in_class']:.1f}",
+                f"{ref['in_class']:.1f}" + steered,
                 f"npml {best:.1f} (median final training return)",
                 best > ref["zero"],
                 if_agrees="The learner improves on holding still, though its training "
