@@ -32,6 +32,7 @@ oracle).
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import ClassVar
@@ -697,11 +698,13 @@ def _ball_tracking(
     import mujoco
 
     from ..envs._wam import WAMBallCircleEnv
-    from ..sim import WAM_ARMATURE
+    from ..sim import WAM_ARMATURE, wam_spec
     from ..sim._ball import GRAVITY, _string_pivot
 
-    # the ball of the environment's model (npml.sim.wam_spec's defaults)
-    L, beta = 0.20, 0.02 / 0.1
+    # the ball of the environment's model: read from npml.sim.wam_spec's defaults, which the
+    # environment builds it with, rather than repeated here
+    ball = {k: p.default for k, p in inspect.signature(wam_spec).parameters.items()}
+    L, beta = ball["string_length"], ball["ball_damping"] / ball["ball_mass"]
     centre = np.array(WAMBallCircleEnv.CENTRE)
     omega = 2 * np.pi / period
     # the action is held for the environment's 10 ms step and the reward read at its end:
