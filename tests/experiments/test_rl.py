@@ -362,3 +362,52 @@ def test_pg_gym_shows_the_fast_ball_task_with_its_own_oracle(tmp_path, monkeypat
     assert judged.agrees is True and "stiffness 10, 10, 100 N/m" in judged.report
     assert "PD law: Jacobian-transpose PD" in judged.report
     assert "the task's oracle, the ball steered through the string" in judged.report
+
+
+def test_pg_gym_sets_the_fast_log_gain_task_beside_the_linear_one(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+
+    def run(task, seed, ret):
+        return {
+            "task": task,
+            "method": "mc",
+            "seed": seed,
+            "budget": 200_000,
+            "steps": [12_000, 24_000, 36_000, 48_000],
+            "mean_return": ret,
+            "solved_at": -954.0,
+        }
+
+    runs = {
+        "wam-ball-fast/mc/0": run("wam-ball-fast", 0, [-1900.0, -1000.0, -900.0, -850.0]),
+        "wam-ball-fast/mc/1": run("wam-ball-fast", 1, [-1900.0, -2100.0, -2200.0, -2200.0]),
+        "wam-ball-fast-log/mc/0": run("wam-ball-fast-log", 0, [-830.0, -600.0, -470.0, -460.0]),
+        "wam-ball-fast-log/mc/1": run("wam-ball-fast-log", 1, [-830.0, -700.0, -600.0, -500.0]),
+    }
+    (tmp_path / "rl_learning_wam_ball_fast.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": runs})
+    )
+    m, result = _run("pg-gym")
+    # one oracle for both tasks, computed once
+    assert "wam_ball_fast_reference" in m and "wam_ball_reference" not in m
+    cols = result.tables[1].columns[2:]
+    assert cols == [
+        "wam-ball-fast (to -954)",
+        "wam-ball-fast (to -480)",
+        "wam-ball-fast-log (to -954)",
+        "wam-ball-fast-log (to -480)",
+    ]
+    side = next(c for c in result.comparisons if c.quantity.startswith("wam-ball-fast: log-"))
+    assert side.agrees is None and "from k = 3, 3, 3 N/m" in side.quantity
+    assert "negative stiffness" in side.report
+    # the linear runs: 1 of 2 reach -954, none -480; the log runs: both -954 at once, 1 -480
+    # (finals: the mean of the last 3 iterations)
+    assert "mc: linear final -1542 [-1854, -1229], 1/2 reach -954, median step 36,000" in side.ours
+    assert "0/2 reach -480, 1/2 end below -1908, 1/2 fall below their start; log" in side.ours
+    assert "log final -555 [-578, -532], 2/2 reach -954, median step 12,000" in side.ours
+    assert "1/2 reach -480 (median step 36,000)" in side.ours
+    assert side.ours.endswith("0/2 end below -1908, 0/2 fall below their start")
+    # the slow pair's comparison is not made without its tasks
+    assert not any(c.quantity.startswith("wam-ball: log-") for c in result.comparisons)

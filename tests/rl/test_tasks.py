@@ -302,6 +302,19 @@ def test_wam_ball_fast_task_runs_the_fast_circle():
         wam_ball_reference(1, period=0.0)
 
 
+def test_wam_ball_fast_log_task_is_the_fast_circle_with_the_log_task_s_policy():
+    fast, log, slow_log = TASKS["wam-ball-fast"], TASKS["wam-ball-fast-log"], TASKS["wam-ball-log"]
+    for name in ("env_id", "total_steps", "solved_at", "episodes_per_iter", "learning_rate"):
+        assert getattr(fast, name) == getattr(log, name)
+    assert log.env_kwargs == fast.env_kwargs and log.policy_kwargs == slow_log.policy_kwargs
+    assert log.make_env().unwrapped.reference.period == 0.62
+    pol = make_learner("wam-ball-fast-log", "mc", seed=0).policy
+    assert pol.gains == "log" and pol.layout == "ball"
+    np.testing.assert_allclose(pol.k, 0.3)
+    assert BALL_ORACLES["wam-ball-fast-log"] == BALL_ORACLES["wam-ball-fast"]
+    assert BALL_ORACLES["wam-ball-fast-log"] is not BALL_ORACLES["wam-ball-fast"]
+
+
 def test_wam_ball_tracking_oracle_follows_the_fast_circle():
     # one seeded episode of each law on the fast circle: the PD law on the ball holds it
     # near the centre, 0.2 m off; steered through the string it runs on the circle, the

@@ -1197,7 +1197,11 @@ def _load(pattern: str) -> list[dict]:
 #: hanging down (about -300, :func:`_swingup_optimum`): -400 is the second threshold there.
 #: The fast ball circle's -954 (twice its oracle's return) lies below holding the ball at the
 #: circle's centre (0.2 m off the target for 2400 steps: -480): -480 is its second threshold.
-_EXTRA_THRESHOLDS = {"pendulum-swingup": (-400.0,), "wam-ball-fast": (-480.0,)}
+_EXTRA_THRESHOLDS = {
+    "pendulum-swingup": (-400.0,),
+    "wam-ball-fast": (-480.0,),
+    "wam-ball-fast-log": (-480.0,),
+}
 
 
 def _thresholds(task: str) -> tuple[float, ...]:
@@ -1415,6 +1419,8 @@ _REFERENCE = {
     "wam-ball-fast": "no published number (the report's fast ball-on-a-string circle, 0.62 s "
     "per revolution); oracle: the ball steered through the string (a model-based inverse of "
     "the string pendulum, the flange tracked by a Jacobian-transpose PD law)",
+    "wam-ball-fast-log": "no published number (wam-ball-fast with the stiffness "
+    "log-parameterised); oracle: the wam-ball-fast one",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
@@ -1424,6 +1430,7 @@ _WAM_ORACLES = {
     "wam-ball": ("wam_ball_reference", "PD-on-the-ball oracle"),
     "wam-ball-log": ("wam_ball_reference", "PD-on-the-ball oracle"),
     "wam-ball-fast": ("wam_ball_fast_reference", "ball-through-the-string oracle (0.62 s)"),
+    "wam-ball-fast-log": ("wam_ball_fast_reference", "ball-through-the-string oracle (0.62 s)"),
 }
 
 
@@ -1526,15 +1533,21 @@ def _versus_peers(entries: list[dict], task: str, ours: list, peers: list) -> st
     )
 
 
-def _ball_summary(runs: list[dict], threshold: float) -> str:
+def _ball_summary(runs: list[dict], threshold: float, extra: tuple[float, ...] = ()) -> str:
     """Median final return (quartiles), seeds reaching ``threshold`` (median step), seeds
-    ending below twice it and seeds whose return fell below their first iteration's (a
-    controller worse than the start: a negative stiffness), of one learner's runs."""
+    reaching each ``extra`` threshold, seeds ending below twice ``threshold`` and seeds whose
+    return fell below their first iteration's (a controller worse than the start: a negative
+    stiffness), of one learner's runs."""
     final = np.array([np.nanmean(np.asarray(r["ret"], float)[-3:]) for r in runs])
     worse = sum(bool(np.min(r["ret"][1:], initial=np.inf) < r["ret"][0]) for r in runs)
     hits = [r["hit"] for r in runs if r["hit"] is not None]
     q1, med, q3 = np.percentile(final, [25, 50, 75])
     reach = f", median step {np.median(hits):,.0f}" if hits else ""
+    for thr in extra:
+        more = [r["hits"].get(f"{thr:g}") for r in runs]
+        more = [h for h in more if h is not None]
+        reach += f", {len(more)}/{len(runs)} reach {thr:g}"
+        reach += f" (median step {np.median(more):,.0f})" if more else ""
     return (
         f"final {med:.0f} [{q1:.0f}, {q3:.0f}], {len(hits)}/{len(runs)} reach {threshold:g}"
         f"{reach}, {int(np.sum(final < 2 * threshold))}/{len(runs)} end below "
@@ -1542,31 +1555,48 @@ def _ball_summary(runs: list[dict], threshold: float) -> str:
     )
 
 
-def _gains_comparison(entries: list[dict]) -> Comparison:
-    """wam-ball against wam-ball-log: the same npml learners with linear and with
-    log-parameterised stiffness, side by side."""
+#: ball tasks with linear stiffness -> (the same task with log-parameterised stiffness, why
+#: the log task was made: the report column of their side-by-side comparison)
+_GAIN_PAIRS = {
+    "wam-ball": (
+        "wam-ball-log",
+        "a linear stiffness went negative on 2 of 5 seeds of each learner (the arm then "
+        "pushes the ball away and the run fails)",
+    ),
+    "wam-ball-fast": (
+        "wam-ball-fast-log",
+        "with linear gains one seed of 3 of each learner stepped to a negative stiffness "
+        "(k_y = -2.56 for the GP baseline; MC ended at -2202)",
+    ),
+}
+
+
+def _gains_comparison(entries: list[dict], linear: str = "wam-ball") -> Comparison:
+    """A ball task with linear stiffness against its log-parameterised twin
+    (:data:`_GAIN_PAIRS`): the same npml learners, side by side."""
     from ..rl.tasks import TASKS
 
+    log, why = _GAIN_PAIRS[linear]
     by = {
         (e["task"], e["method"]): e["runs"]
         for e in entries
-        if e["runs"][0]["source"] == "npml" and e["task"] in ("wam-ball", "wam-ball-log")
+        if e["runs"][0]["source"] == "npml" and e["task"] in (linear, log)
     }
-    methods = sorted({mth for t, mth in by if (("wam-ball", mth) in by) and t == "wam-ball-log"})
-    thr = TASKS["wam-ball"].solved_at
-    start = TASKS["wam-ball-log"].make_policy()
+    methods = sorted({mth for t, mth in by if ((linear, mth) in by) and t == log})
+    thr = TASKS[linear].solved_at
+    extra = _EXTRA_THRESHOLDS.get(linear, ())
+    start = TASKS[log].make_policy()
     k0 = ", ".join(f"{v:g}" for v in start.k * start.scale)
     parts = [
-        f"{mth}: linear {_ball_summary(by[('wam-ball', mth)], thr)}; log "
-        f"{_ball_summary(by[('wam-ball-log', mth)], thr)}"
+        f"{mth}: linear {_ball_summary(by[(linear, mth)], thr, extra)}; log "
+        f"{_ball_summary(by[(log, mth)], thr, extra)}"
         for mth in methods
     ]
     return Comparison(
-        "wam-ball: log-parameterised stiffness (wam-ball-log, k = exp(theta) > 0, from "
-        f"k = {k0} N/m) against linear (wam-ball, from k = 0), same learners, budget and "
+        f"{linear}: log-parameterised stiffness ({log}, k = exp(theta) > 0, from "
+        f"k = {k0} N/m) against linear ({linear}, from k = 0), same learners, budget and "
         "learning rate",
-        "a linear stiffness went negative on 2 of 5 seeds of each learner (the arm then "
-        "pushes the ball away and the run fails)",
+        why,
         " | ".join(parts) if parts else "no learner ran on both tasks",
         None,
         "Final: mean return of the last 3 iterations, median [quartiles] over seeds; 'end "
@@ -1853,8 +1883,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "class).",
             )
         )
-    if {"wam-ball", "wam-ball-log"} <= set(tasks):
-        comps.append(_gains_comparison(m["runs"]))
+    for linear, (log, _) in _GAIN_PAIRS.items():
+        if {linear, log} <= set(tasks):
+            comps.append(_gains_comparison(m["runs"], linear))
     # steps to reach each threshold, one row per method, tasks side by side
     cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
     methods: dict = {}
@@ -1897,7 +1928,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "the same task with log-parameterised stiffness), -954 on the fast circle "
                 "(wam-ball-fast, 0.62 s per revolution: twice the return of the PD law on the "
                 "ball, which does not track that circle; -480 is the ball held at the circle's "
-                "centre; its oracle steers the ball through the string). npml: mean "
+                "centre; its oracle steers the ball through the string; wam-ball-fast-log: "
+                "log-parameterised stiffness, whose start already returns about -830). "
+                "npml: mean "
                 "return of each "
                 "iteration's training episodes; stable-baselines3: running mean of 10 training "
                 "episodes, with SB3's "

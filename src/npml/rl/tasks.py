@@ -26,8 +26,9 @@ log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive),
 ``"wam-ball-fast"`` (the report's fast circle, 0.62 s per revolution, ``period=0.62``;
 "solved" at -954, twice the return of the PD law on the ball's error, which does not track
 that circle; its oracle steers the ball through the string,
-:func:`wam_ball_tracking_reference`), ``"lq"`` (``npml/LinearQuadratic-v0``, the
-oracle).
+:func:`wam_ball_tracking_reference`), ``"wam-ball-fast-log"`` (the fast circle with
+``"wam-ball-log"``'s log-parameterised stiffness and start), ``"lq"``
+(``npml/LinearQuadratic-v0``, the oracle).
 """
 
 from __future__ import annotations
@@ -836,6 +837,21 @@ TASKS: dict[str, TaskSetup] = {
         env_kwargs=(("period", 0.62),),
         policy_kwargs=(),
     ),
+    "wam-ball-fast-log": TaskSetup(
+        # wam-ball-fast with wam-ball-log's log-parameterised stiffness and start (k = 0.3,
+        # 3 N/m per axis), everything else as wam-ball-fast.  That start already returns
+        # -830 on seed 0 (-1920 at k = 0; k = 1: -528, k = 3: -891), above the -954
+        # threshold: what this task can show is -480 (the PD law's best, at about 10 N/m
+        # horizontally and 100 N/m vertically) and whether the stiffness stays positive
+        "npml/WAMBallCircle-v0",
+        200_000,
+        -954.0,
+        5,
+        learning_rate=0.3,
+        discount=0.995,
+        env_kwargs=(("period", 0.62),),
+        policy_kwargs=(("gains", "log"), ("k", (0.3, 0.3, 0.3))),
+    ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
     ),
@@ -856,6 +872,7 @@ BALL_ORACLES: dict[str, dict] = {
         "tracking": True,
     },
 }
+BALL_ORACLES["wam-ball-fast-log"] = dict(BALL_ORACLES["wam-ball-fast"])
 
 #: method -> (GPPolicyGradient arguments, exploration rule)
 METHODS: dict[str, tuple[dict, str]] = {
