@@ -8,10 +8,12 @@ import pytest
 from npml.experiments import run_experiment
 from npml.experiments.rl_gradient import (
     _ROWS,
+    _oracle_limit,
     _policy_mean,
     _state_grid,
     batch_simulator,
     collect,
+    exact_q_batches,
     fixed_policy,
     mc_reference,
     nested_returns,
@@ -172,6 +174,34 @@ def test_nested_returns_match_the_closed_form_q_of_the_linear_quadratic_task():
     np.testing.assert_allclose(R[-1], exact[-1], rtol=1e-12)
 
 
+@pytest.mark.parametrize("reward_noise, low, high", [(0.0, 0.9, 1.1), (20.0, 0.0, 0.6)])
+def test_exact_q_batches_show_the_effect_where_the_return_is_noisy(reward_noise, low, high):
+    # the sweep's measure on the linear-quadratic task, where the answer is known: with no
+    # reward noise the return after (s_t, a_t) varies little given the pair (process noise
+    # 0.01) and the exact Q keeps about eq. (3)'s variance; with reward noise large against
+    # the return's spread Q(s_t, a_t) in place of G_t removes most of it (40 batches: over
+    # seeds 100-400, x1.00 +- 0.04 without reward noise, x0.19-0.48 with it; 12 batches
+    # spread about +-0.3)
+    task = LinearQuadraticTask(reward_noise_std=reward_noise)
+    policy = LinearGaussianPolicy(_K, 0.5)
+    rngs = [np.random.default_rng(100 + i) for i in range(40)]
+    out = exact_q_batches(
+        "npml/LinearQuadratic-v0",
+        policy,
+        horizon=_H,
+        discount=task.discount,
+        n_episodes=10,
+        rngs=rngs,
+        fixed_length=True,
+        env_kwargs={"task": task},
+    )
+    assert out["mc"].shape == out["oracle"].shape == (40, 2) and out["k"] == 16
+    ratio = _oracle_limit(out["oracle"], out["mc"], out["noise"], out["k"])
+    assert low < ratio < high, ratio
+    # the nested Q sees the environment's noise: its per-pair spread grows with it
+    assert np.all(out["noise"] > 0)
+
+
 @pytest.fixture(scope="module")
 def quick():
     return run_experiment("rl/pg-variance-gym", quick=True, seed=0)
@@ -206,6 +236,15 @@ def test_pg_variance_gym_quick_metrics(quick):
             assert O["noise"].shape == (m["reps"],) and np.all(O["noise"] > 0)
             assert all(np.all(np.isfinite(g)) for g in O.values())
         assert t["length_scales_a1"][-1] <= 1.0 + 1e-9
-    assert len(result.comparisons) == 3 * len(m["tasks"])
-    assert len(result.tables) == len(m["tasks"])
+        # the exploration-std sweep (quick: one std), the same batches for every row
+        (sw,) = t["std_sweep"]
+        assert sw["std"] != t["std"] and sw["k"] == 16
+        assert all(sw[k].shape == (m["reps"], t["n_params"]) for k in ("mc", "step", "oracle"))
+        assert sw["noise"].shape == (m["reps"],) and np.all(sw["noise"] > 0)
+    assert len(result.comparisons) == 4 * len(m["tasks"])
+    assert len(result.tables) == len(m["tasks"]) + 1
+    sweep = result.tables[-1]
+    assert len(sweep.rows) == 2 * len(m["tasks"])  # the task's own std and the swept one
+    assert all(0 < r[5] < 3 for r in sweep.rows)
+    assert sorted(r[1] for r in sweep.rows if r[0] == "Pendulum-v1") == [0.25, 2.0]
     assert "pg_variance_gym" in result.figures

@@ -306,11 +306,15 @@ def test_wam_ball_fast_log_task_is_the_fast_circle_with_the_log_task_s_policy():
     fast, log, slow_log = TASKS["wam-ball-fast"], TASKS["wam-ball-fast-log"], TASKS["wam-ball-log"]
     for name in ("env_id", "total_steps", "solved_at", "episodes_per_iter", "learning_rate"):
         assert getattr(fast, name) == getattr(log, name)
-    assert log.env_kwargs == fast.env_kwargs and log.policy_kwargs == slow_log.policy_kwargs
+    assert log.env_kwargs == fast.env_kwargs
+    assert log.policy_kwargs[:2] == slow_log.policy_kwargs
     assert log.make_env().unwrapped.reference.period == 0.62
     pol = make_learner("wam-ball-fast-log", "mc", seed=0).policy
     assert pol.gains == "log" and pol.layout == "ball"
     np.testing.assert_allclose(pol.k, 0.3)
+    # the feed-forward's unit scaled to the target's speed; the rest of the ball's set-up kept
+    assert pol.velocity_scale == 0.25 and fast.make_policy().velocity_scale == 10.0
+    assert pol.scale == 10.0 and pol.damping == 1.0
     assert BALL_ORACLES["wam-ball-fast-log"] == BALL_ORACLES["wam-ball-fast"]
     assert BALL_ORACLES["wam-ball-fast-log"] is not BALL_ORACLES["wam-ball-fast"]
 

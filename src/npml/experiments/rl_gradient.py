@@ -90,6 +90,16 @@ _TASKS = {
 }
 
 
+#: exploration stds of the exact-Q sweep (beside the task's own, 2 and 0.7: the learning
+#: curves'), and its batches per std (quick: the first std, the main table's repetitions):
+#: a variance ratio from 12 batches spreads by about +-0.3 (LQ task, tests)
+_SWEEP_STDS = {
+    "Pendulum-v1": (0.25, 1.0, 4.0),
+    "MountainCarContinuous-v0": (0.1, 1.5, 3.0),
+}
+_SWEEP_REPS = 24
+
+
 def _controller(task: str, S: np.ndarray) -> np.ndarray:
     if task == "Pendulum-v1":  # observations (cos θ, sin θ, θ̇); torque limit 2
         return 1.5 * np.tanh(S[:, 2:3])
@@ -119,12 +129,22 @@ def fixed_policy(task: str):
     return policy
 
 
-def collect(env_id: str, horizon: int, policy, n_episodes: int, rng, *, fixed_length: bool):
+def collect(
+    env_id: str,
+    horizon: int,
+    policy,
+    n_episodes: int,
+    rng,
+    *,
+    fixed_length: bool,
+    env_kwargs: dict | None = None,
+):
     """``n_episodes`` episodes of at most ``horizon`` steps through gymnasium.
 
     Episodes that all run to the horizon are collected by a vectorised environment (copies
     stepped together); otherwise by one environment, episode after episode: taking the first
     ``n`` episodes to finish from copies run together would favour the short ones.
+    ``env_kwargs`` go to ``gymnasium.make``.
     """
     import gymnasium as gym
 
@@ -135,12 +155,17 @@ def collect(env_id: str, horizon: int, policy, n_episodes: int, rng, *, fixed_le
     def limited(env):
         return gym.wrappers.TimeLimit(env.unwrapped, horizon)
 
+    kw = dict(env_kwargs or {})
     if fixed_length:
         env = gym.make_vec(
-            env_id, num_envs=min(n_episodes, 50), vectorization_mode="sync", wrappers=[limited]
+            env_id,
+            num_envs=min(n_episodes, 50),
+            vectorization_mode="sync",
+            wrappers=[limited],
+            **kw,
         )
     else:
-        env = limited(gym.make(env_id))
+        env = limited(gym.make(env_id, **kw))
     try:
         return collect_rollouts(env, policy, n_episodes=n_episodes, random_state=rng)
     finally:
@@ -258,13 +283,14 @@ class _LinearQuadraticSim:
         return Xn, Xn, r, np.zeros(len(X), bool)
 
 
-def batch_simulator(env_id: str):
-    """The numpy simulator of ``env_id`` (Pendulum, MountainCarContinuous, LinearQuadratic)."""
+def batch_simulator(env_id: str, env_kwargs: dict | None = None):
+    """The numpy simulator of ``env_id`` (Pendulum, MountainCarContinuous, LinearQuadratic),
+    made with ``env_kwargs`` as ``gymnasium.make`` would."""
     import gymnasium as gym
 
     import npml.envs  # noqa: F401  (registers npml/...)
 
-    env = gym.make(env_id)
+    env = gym.make(env_id, **dict(env_kwargs or {}))
     try:
         name = type(env.unwrapped).__name__
         sims = {
@@ -472,10 +498,83 @@ def oracle_gradients(policy, data: Transitions, returns: np.ndarray, discount: f
         Q = returns[:, :k].mean(1)
         est = GPPolicyGradient("oracle", q_function=lambda S, A, t, Q=Q: Q, discount=discount)
         out[f"oracle-mc-{k}"] = est.gradient(policy, data)
+    out["noise"] = _nested_noise(policy, data, returns, discount)
+    return out
+
+
+def _nested_noise(policy, data: Transitions, returns: np.ndarray, discount: float) -> float:
+    """The nested noise's share of eq. (4)'s covariance trace at K = 1 (the ``noise`` of
+    :func:`oracle_gradients`)."""
     score = policy.log_prob_gradient(data.states, data.actions)
     w2 = data.step_discounts(discount) ** 2 * (score**2).sum(1)
-    out["noise"] = float(w2 @ returns.var(1, ddof=1) / data.n_episodes**2)
-    return out
+    return float(w2 @ returns.var(1, ddof=1) / data.n_episodes**2)
+
+
+def exact_q_batches(
+    env_id: str,
+    policy,
+    *,
+    horizon: int,
+    discount: float,
+    n_episodes: int,
+    rngs,
+    fixed_length: bool,
+    env_kwargs: dict | None = None,
+    n_rollouts: int = 16,
+) -> dict:
+    """Eq. (3), eq. (3) with the cross-fitted per-step baseline and eq. (4) with the nested
+    Monte-Carlo Q, on the same independent batches: one batch of ``n_episodes`` roll-outs
+    of ``policy`` per generator of ``rngs``.
+
+    What the exploration-std sweep of ``pg-variance-gym`` runs at each std: whether the exact
+    Q at the sampled actions can lower eq. (3)'s variance on a task at all (the ratio is
+    :func:`_oracle_limit` of the result; it needs no reference gradient).
+
+    Returns
+    -------
+    dict
+        ``mc``, ``step``, ``oracle`` (each (n_batches, n_params)), ``noise`` (n_batches,: the
+        nested noise at K = 1, see :func:`oracle_gradients`), ``k`` (``n_rollouts``) and
+        ``mean_return`` (the mean discounted return of the batches' episodes).
+    """
+    sim = batch_simulator(env_id, env_kwargs)
+    mc, step, oracle, noise, ret = [], [], [], [], []
+    for rng in rngs:
+        data = collect(
+            env_id,
+            horizon,
+            policy,
+            n_episodes,
+            rng,
+            fixed_length=fixed_length,
+            env_kwargs=env_kwargs,
+        )
+        mc.append(GPPolicyGradient("mc", discount=discount).gradient(policy, data))
+        step.append(episode_contributions(policy, data, discount).mean(0))
+        R = nested_returns(
+            sim,
+            policy,
+            data.states,
+            data.actions,
+            data.step,
+            horizon=horizon,
+            discount=discount,
+            n_rollouts=n_rollouts,
+            rng=rng,
+        )
+        Q = R.mean(1)
+        est = GPPolicyGradient("oracle", q_function=lambda S, A, t, Q=Q: Q, discount=discount)
+        oracle.append(est.gradient(policy, data))
+        noise.append(_nested_noise(policy, data, R, discount))
+        ret.append(float(data.episode_returns(discount).mean()))
+    return {
+        "mc": np.array(mc),
+        "step": np.array(step),
+        "oracle": np.array(oracle),
+        "noise": np.array(noise),
+        "k": int(n_rollouts),
+        "mean_return": float(np.mean(ret)),
+    }
 
 
 @experiment(
@@ -499,7 +598,10 @@ def pg_variance_gym(ctx: Context) -> dict:
     n_pilot = 10 if ctx.quick else 20
     # the oracle rows' roll-out counts: n H K (H + 1) / 2 simulated steps per batch
     oracle_episodes = [5] if ctx.quick else episodes
+    sweep_n = 5 if ctx.quick else 10
     out = {
+        "sweep_episodes": sweep_n,
+        "sweep_reps": reps if ctx.quick else _SWEEP_REPS,
         "episodes": episodes,
         "reps": reps,
         "oracle_episodes": oracle_episodes,
@@ -561,6 +663,28 @@ def pg_variance_gym(ctx: Context) -> dict:
             if oracle is not None:
                 cell["oracle"] = {k: np.array(v) for k, v in oracle.items()}
             cells.append(cell)
+        # the obvious variant of the fixed policy: other exploration stds, eq. (4) with the
+        # exact Q only (no GP, no reference: a variance ratio on the same batches)
+        sweep = []
+        for std in ctx.progress(
+            _SWEEP_STDS[task][:1] if ctx.quick else _SWEEP_STDS[task], f"{task} exploration std"
+        ):
+            swept = fixed_policy(task)
+            swept.std = std
+            rngs = [
+                ctx.rng(f"{task}-std-{std:g}-{rep}")
+                for rep in range(reps if ctx.quick else _SWEEP_REPS)
+            ]
+            res = exact_q_batches(
+                setup.env_id,
+                swept,
+                horizon=H,
+                discount=g,
+                n_episodes=sweep_n,
+                rngs=rngs,
+                fixed_length=spec["fixed_length"],
+            )
+            sweep.append({"std": float(std), **res})
         returns = ref_data.episode_returns(g)
         out["tasks"][task] = {
             "env_id": setup.env_id,
@@ -577,6 +701,7 @@ def pg_variance_gym(ctx: Context) -> dict:
             "length_scales": np.asarray(fit.q_model_.kernel_.k2.length_scale, float),
             "length_scales_a1": np.asarray(fit_a1.q_model_.kernel_.k2.length_scale, float),
             "cells": cells,
+            "std_sweep": sweep,
         }
     return out
 
@@ -623,7 +748,7 @@ def _(m: dict, ctx: Context) -> Result:
     nN = episodes[-1]
     fig, axes = plt.subplots(1, len(tasks), figsize=(12, 4.8), layout="constrained")
     axes = np.atleast_1d(axes)
-    tables, comps, parts = [], [], []
+    tables, comps, parts, sweep_rows = [], [], [], []
     for ax, (task, t) in zip(axes, tasks.items(), strict=True):
         ref = np.asarray(t["reference"]["grad"])
         floor = float(t["reference"]["floor"])
@@ -783,6 +908,52 @@ def _(m: dict, ctx: Context) -> Result:
                 "estimate of Q: a verdict on eq. (4) here is no evidence against the claim.",
             )
         )
+        # the exploration-std sweep: the exact Q's ratio at other stds of the same policy
+        step_o = stats[(nO, "mc-step")]["var"] / stats[(nO, "mc")]["var"]
+        swept = [(t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO)]
+        for sw in t.get("std_sweep", []):
+            G3, G4, nz = (np.asarray(sw[k], float) for k in ("mc", "oracle", "noise"))
+            r_s = _oracle_limit(G4, G3, nz, sw["k"])
+            lo_s, hi_s = _ratio_interval(G4, G3, less=nz / sw["k"])
+            step_s = np.asarray(sw["step"]).var(0, ddof=1).sum() / G3.var(0, ddof=1).sum()
+            swept.append((sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, None))
+        swept.sort(key=lambda r: r[0])
+        sweep_rows += [
+            [
+                task,
+                std,
+                "the learning curves' (main table)" if n_s else "sweep",
+                n_s or m["sweep_episodes"],
+                ret,
+                r_s,
+                f"{lo_s:.2f}-{hi_s:.2f}",
+                step_s,
+            ]
+            for std, ret, r_s, lo_s, hi_s, step_s, n_s in swept
+        ]
+        if len(swept) > 1:
+            best = min(swept, key=lambda r: r[2])
+            comps.append(
+                Comparison.judged(
+                    f"some exploration std of the fixed policy lets the exact Q (nearly) halve "
+                    f"eq. (3)'s variance on {task}",
+                    "the obvious variant of the check above: is its ratio a property of the "
+                    "policy's exploration noise?",
+                    "exact Q (K → ∞) against eq. (3), same batches: "
+                    + ", ".join(f"std {r[0]:g} ×{r[2]:.2f} ({r[3]:.2f}-{r[4]:.2f})" for r in swept),
+                    best[2] <= 0.6,
+                    if_agrees=f"At std {best[0]:g} the exact Q keeps ×{best[2]:.2f} of eq. "
+                    "(3)'s variance: with that exploration noise the task can show the effect "
+                    "(the GP estimators above ran at the learning curves' std only).",
+                    if_differs="At no exploration std tried does the exact Q come near halving "
+                    "eq. (3)'s variance (best "
+                    f"×{best[2]:.2f}, at std {best[0]:g}): the dynamics are deterministic, so "
+                    "the return after (s_t, a_t) varies only through the later exploration "
+                    "noise, while the score times V(s) that a baseline removes carries most of "
+                    "eq. (3)'s variance at every std. The negative check above is not an "
+                    "artefact of the chosen noise level.",
+                )
+            )
         q4 = f"GP action values reduce the gradient's variance on {task}"
         r4 = (
             "§2.2.2: 'the variance of the estimation can be significantly reduced' "
@@ -909,6 +1080,32 @@ def _(m: dict, ctx: Context) -> Result:
             )
         )
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
+    if sweep_rows:
+        tables.append(
+            Table(
+                "Eq. (4) with the exact Q against the fixed policy's exploration std",
+                [
+                    "task",
+                    "exploration std",
+                    "batches from",
+                    "roll-outs per batch",
+                    "mean discounted return",
+                    "exact-Q variance / eq. (3)'s (K → ∞)",
+                    "90% bootstrap interval",
+                    "per-step baseline's variance / eq. (3)'s",
+                ],
+                sweep_rows,
+                note=f"The same fixed policy (mean fitted to the hand-chosen controller) with "
+                f"other exploration stds; {m.get('sweep_reps', m['reps'])} independent "
+                "batches per swept std (the main table's row: its own), eq. (3), "
+                "eq. (3) with the cross-fitted per-step baseline and eq. (4) with the exact Q "
+                "(16 nested roll-outs per pair, their noise subtracted) on the same batches. "
+                "A variance ratio needs no reference gradient. The learning curves' std is "
+                "the main table's row (its largest oracle roll-out count). Where the exact Q "
+                "keeps about ×1, no estimate of Q at the sampled actions can lower eq. (3)'s "
+                "variance with that policy.",
+            )
+        )
     return Result(
         summary="; ".join(parts) + ".",
         figures={"pg_variance_gym": fig},

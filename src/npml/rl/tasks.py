@@ -116,7 +116,8 @@ class TaskSetup:
             # the ball's error through the flange's Jacobian: the hand-tuned oracle wants
             # ~20 N/m and 1 N m s/rad (stiffer laws pump the ball's swing), so a unit gain is
             # 10 N/m, and the damping is the oracle's kd
-            return TrackingPolicy(layout="ball", scale=10.0, velocity_scale=10.0, damping=1.0, **kw)
+            ball = {"layout": "ball", "scale": 10.0, "velocity_scale": 10.0, "damping": 1.0}
+            return TrackingPolicy(**{**ball, **kw})
         if self.env_id == "npml/LinearQuadratic-v0":
             return LinearGaussianPolicy(np.array([[-0.2, -0.2]]), std=0.3)
         raise ValueError(f"no policy set-up for {self.env_id!r}")
@@ -839,10 +840,16 @@ TASKS: dict[str, TaskSetup] = {
     ),
     "wam-ball-fast-log": TaskSetup(
         # wam-ball-fast with wam-ball-log's log-parameterised stiffness and start (k = 0.3,
-        # 3 N/m per axis), everything else as wam-ball-fast.  That start already returns
-        # -830 on seed 0 (-1920 at k = 0; k = 1: -528, k = 3: -891), above the -954
-        # threshold: what this task can show is -480 (the PD law's best, at about 10 N/m
-        # horizontally and 100 N/m vertically) and whether the stiffness stays positive
+        # 3 N/m per axis), everything else as wam-ball-fast but the feed-forward's unit.
+        # That start already returns -830 on seed 0 (-1920 at k = 0; k = 1: -528, k = 3:
+        # -891), above the -954 threshold: what this task can show is -480 (the PD law's
+        # best, at about 10 N/m horizontally and 100 N/m vertically) and whether the
+        # stiffness stays positive.  The target moves 39 times as fast as on the slow
+        # circle, so a unit of f is 0.25 N s/m (10 / 39: the same force per unit as there);
+        # at wam-ball's 10 the first runs (MC, 5 seeds) drove f to -1.9 .. -2.6 by noise
+        # (Adam's steps are about the learning rate in every coordinate, and f's gradient
+        # is noise there: +-1000 between batches of 10 episodes) and every seed ended below
+        # its start (-876 to -1588), f = -2.6 alone returning -1230
         "npml/WAMBallCircle-v0",
         200_000,
         -954.0,
@@ -850,7 +857,7 @@ TASKS: dict[str, TaskSetup] = {
         learning_rate=0.3,
         discount=0.995,
         env_kwargs=(("period", 0.62),),
-        policy_kwargs=(("gains", "log"), ("k", (0.3, 0.3, 0.3))),
+        policy_kwargs=(("gains", "log"), ("k", (0.3, 0.3, 0.3)), ("velocity_scale", 0.25)),
     ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
@@ -883,10 +890,23 @@ METHODS: dict[str, tuple[dict, str]] = {
     "gibbs": ({"estimator": "all-action"}, "gibbs"),
     "all-action": ({"estimator": "all-action"}, "fixed"),
     "bq": ({"estimator": "bq"}, "fixed"),
+    # every step weighted alike (GPPolicyGradient(state_discount=False), eq. 3 as printed):
+    # with gamma^t the gradient is that of the discounted return from the episode's start,
+    # so on the 2400-step ball episodes at gamma 0.995 it sees the first 2 s and little of
+    # the circle after them (on wam-ball-fast-log's start, 3 batches of 10 episodes: the
+    # vertical stiffness's component +68, +131, +80 against -1.5, +4.7, +2.1 with gamma^t;
+    # a finite difference of the undiscounted return, 5 episodes with common noise, +405)
+    "mc-all-steps": ({"estimator": "mc", "baseline": "mean", "state_discount": False}, "fixed"),
+    "gp-baseline-all-steps": (
+        {"estimator": "mc", "baseline": "crossfit", "state_discount": False},
+        "fixed",
+    ),
 }
 
 #: Methods that need a Gaussian (continuous-action) policy.
-GAUSSIAN_ONLY = frozenset({"gp", "gp-baseline", "gp-variance", "gibbs", "all-action"})
+GAUSSIAN_ONLY = frozenset(
+    {"gp", "gp-baseline", "gp-variance", "gibbs", "all-action", "gp-baseline-all-steps"}
+)
 
 
 def make_learner(task: str, method: str, seed: int, *, capacity: int = 100):
