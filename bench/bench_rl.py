@@ -4,7 +4,9 @@ Monte-Carlo policy gradients (eq. 3, mean baseline), GP action values (eq. 4), t
 cross-fitted GP baseline, eq. (1) GP-variance exploration against fixed exploration (same
 estimator) and eq. (2) Gibbs exploration inside the loop (all-action gradient), each with
 several seeds, on Pendulum swing-up, MountainCarContinuous and CartPole (Monte-Carlo and
-Bayesian quadrature only: discrete actions).  The set-ups are :mod:`npml.rl.tasks`.
+Bayesian quadrature only: discrete actions).  The set-ups are :mod:`npml.rl.tasks`;
+``mc-all-steps`` and ``gp-baseline-all-steps`` are ``mc`` and ``gp-baseline`` with every step
+weighted alike instead of by ``gamma^t`` (``GPPolicyGradient(state_discount=False)``).
 
 Run:  python bench/bench_rl.py [--seeds 5] [--tasks pendulum-swingup mountaincar cartpole]
                               [--methods mc gp gp-baseline gp-variance gibbs bq]

@@ -348,3 +348,16 @@ def test_wam_ball_tracking_oracle_refuses_bad_input():
             wam_ball_tracking_reference(**{name: np.nan})
     with pytest.raises(ValueError, match=r"^tracking must"):
         wam_ball_reference(1, tracking="yes")
+
+
+def test_all_steps_methods_weight_every_step_alike():
+    from npml.rl.tasks import GAUSSIAN_ONLY, METHODS
+
+    for name, base in (("mc-all-steps", "mc"), ("gp-baseline-all-steps", "gp-baseline")):
+        est = make_learner("wam-ball-fast-log", name, seed=0).estimator
+        ref = make_learner("wam-ball-fast-log", base, seed=0).estimator
+        assert est.state_discount is False and ref.state_discount is True
+        # otherwise the same estimator: its other parameters as the gamma^t method's
+        assert {**est.get_params(), "state_discount": True} == ref.get_params()
+        assert METHODS[name][1] == METHODS[base][1]
+        assert (name in GAUSSIAN_ONLY) == (base in GAUSSIAN_ONLY)
