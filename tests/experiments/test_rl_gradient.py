@@ -241,10 +241,14 @@ def test_pg_variance_gym_quick_metrics(quick):
         assert sw["std"] != t["std"] and sw["k"] == 16
         assert all(sw[k].shape == (m["reps"], t["n_params"]) for k in ("mc", "step", "oracle"))
         assert sw["noise"].shape == (m["reps"],) and np.all(sw["noise"] > 0)
-    assert len(result.comparisons) == 4 * len(m["tasks"])
+        assert sw["estimators"]["gp"].shape == (m["reps"], t["n_params"])
+        assert 0.3 <= sw["action_length_scale"] <= 10.0 + 1e-9
+    # per task: the oracle check, eq. (4), GP against MC, the sweep, and eq. (4) at the
+    # swept std where the exact Q lowers the variance beyond the spread (if one does)
+    assert 4 * len(m["tasks"]) <= len(result.comparisons) <= 5 * len(m["tasks"])
     assert len(result.tables) == len(m["tasks"]) + 1
     sweep = result.tables[-1]
     assert len(sweep.rows) == 2 * len(m["tasks"])  # the task's own std and the swept one
-    assert all(0 < r[5] < 3 for r in sweep.rows)
+    assert all(0 < r[5] < 3 and 0 < r[7] < 3 for r in sweep.rows)
     assert sorted(r[1] for r in sweep.rows if r[0] == "Pendulum-v1") == [0.25, 2.0]
     assert "pg_variance_gym" in result.figures

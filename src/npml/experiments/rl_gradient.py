@@ -521,6 +521,7 @@ def exact_q_batches(
     fixed_length: bool,
     env_kwargs: dict | None = None,
     n_rollouts: int = 16,
+    estimators: dict | None = None,
 ) -> dict:
     """Eq. (3), eq. (3) with the cross-fitted per-step baseline and eq. (4) with the nested
     Monte-Carlo Q, on the same independent batches: one batch of ``n_episodes`` roll-outs
@@ -530,15 +531,20 @@ def exact_q_batches(
     Q at the sampled actions can lower eq. (3)'s variance on a task at all (the ratio is
     :func:`_oracle_limit` of the result; it needs no reference gradient).
 
+    ``estimators`` (name -> an object with ``gradient(policy, data)``, e.g. a
+    :class:`~npml.rl.GPPolicyGradient`) run on the same batches too.
+
     Returns
     -------
     dict
         ``mc``, ``step``, ``oracle`` (each (n_batches, n_params)), ``noise`` (n_batches,: the
-        nested noise at K = 1, see :func:`oracle_gradients`), ``k`` (``n_rollouts``) and
-        ``mean_return`` (the mean discounted return of the batches' episodes).
+        nested noise at K = 1, see :func:`oracle_gradients`), ``k`` (``n_rollouts``),
+        ``mean_return`` (the mean discounted return of the batches' episodes) and
+        ``estimators`` (name -> (n_batches, n_params)).
     """
     sim = batch_simulator(env_id, env_kwargs)
     mc, step, oracle, noise, ret = [], [], [], [], []
+    extra: dict = {name: [] for name in estimators or {}}
     for rng in rngs:
         data = collect(
             env_id,
@@ -550,6 +556,8 @@ def exact_q_batches(
             env_kwargs=env_kwargs,
         )
         mc.append(GPPolicyGradient("mc", discount=discount).gradient(policy, data))
+        for name, est in (estimators or {}).items():
+            extra[name].append(est.gradient(policy, data))
         step.append(episode_contributions(policy, data, discount).mean(0))
         R = nested_returns(
             sim,
@@ -574,6 +582,7 @@ def exact_q_batches(
         "noise": np.array(noise),
         "k": int(n_rollouts),
         "mean_return": float(np.mean(ret)),
+        "estimators": {name: np.array(v) for name, v in extra.items()},
     }
 
 
@@ -663,14 +672,26 @@ def pg_variance_gym(ctx: Context) -> dict:
             if oracle is not None:
                 cell["oracle"] = {k: np.array(v) for k, v in oracle.items()}
             cells.append(cell)
-        # the obvious variant of the fixed policy: other exploration stds, eq. (4) with the
-        # exact Q only (no GP, no reference: a variance ratio on the same batches)
+        # the obvious variant of the fixed policy: other exploration stds, eq. (3), eq. (4)
+        # with the exact Q and with the GP (its hyperparameters fitted on a pilot batch at
+        # that std, as above) on the same batches; no reference: variance ratios only
         sweep = []
         for std in ctx.progress(
             _SWEEP_STDS[task][:1] if ctx.quick else _SWEEP_STDS[task], f"{task} exploration std"
         ):
             swept = fixed_policy(task)
             swept.std = std
+            pilot = collect(
+                setup.env_id,
+                H,
+                swept,
+                n_pilot,
+                ctx.rng(f"{task}-std-{std:g}-pilot"),
+                fixed_length=spec["fixed_length"],
+            )
+            fit_s = GPPolicyGradient("gp", discount=g, random_state=ctx.seed_for(f"{task}-gp"))
+            fit_s.gradient(swept, pilot)
+            gp_s = GPPolicyGradient("gp", regressor=_sparse_copy(fit_s), discount=g)
             rngs = [
                 ctx.rng(f"{task}-std-{std:g}-{rep}")
                 for rep in range(reps if ctx.quick else _SWEEP_REPS)
@@ -683,8 +704,10 @@ def pg_variance_gym(ctx: Context) -> dict:
                 n_episodes=sweep_n,
                 rngs=rngs,
                 fixed_length=spec["fixed_length"],
+                estimators={"gp": gp_s},
             )
-            sweep.append({"std": float(std), **res})
+            ls_s = np.asarray(fit_s.q_model_.kernel_.k2.length_scale, float)
+            sweep.append({"std": float(std), **res, "action_length_scale": float(ls_s[-1])})
         returns = ref_data.episode_returns(g)
         out["tasks"][task] = {
             "env_id": setup.env_id,
@@ -908,52 +931,93 @@ def _(m: dict, ctx: Context) -> Result:
                 "estimate of Q: a verdict on eq. (4) here is no evidence against the claim.",
             )
         )
-        # the exploration-std sweep: the exact Q's ratio at other stds of the same policy
+        # the exploration-std sweep: the exact Q's and the GP's ratios at other stds of the
+        # same policy (the learning curves' std from the main table, at nO roll-outs)
         step_o = stats[(nO, "mc-step")]["var"] / stats[(nO, "mc")]["var"]
-        swept = [(t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO)]
+        gp_o = stats[(nO, "gp")]["var"] / stats[(nO, "mc")]["var"]
+        gp_oi = _ratio_interval(grads[(nO, "gp")], grads[(nO, "mc")])
+        swept = [
+            (t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO, gp_o, *gp_oi, ls[-1])
+        ]
         for sw in t.get("std_sweep", []):
             G3, G4, nz = (np.asarray(sw[k], float) for k in ("mc", "oracle", "noise"))
             r_s = _oracle_limit(G4, G3, nz, sw["k"])
             lo_s, hi_s = _ratio_interval(G4, G3, less=nz / sw["k"])
             step_s = np.asarray(sw["step"]).var(0, ddof=1).sum() / G3.var(0, ddof=1).sum()
-            swept.append((sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, None))
+            Ggp = np.asarray(sw["estimators"]["gp"], float)
+            gp_s = Ggp.var(0, ddof=1).sum() / G3.var(0, ddof=1).sum()
+            gp_i = _ratio_interval(Ggp, G3)
+            a_ls = sw["action_length_scale"]
+            swept.append(
+                (sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, None, gp_s, *gp_i, a_ls)
+            )
         swept.sort(key=lambda r: r[0])
         sweep_rows += [
             [
                 task,
-                std,
-                "the learning curves' (main table)" if n_s else "sweep",
-                n_s or m["sweep_episodes"],
-                ret,
-                r_s,
-                f"{lo_s:.2f}-{hi_s:.2f}",
-                step_s,
+                r[0],
+                "the learning curves' (main table)" if r[6] else "sweep",
+                r[6] or m["sweep_episodes"],
+                r[1],
+                r[2],
+                f"{r[3]:.2f}-{r[4]:.2f}",
+                r[7],
+                f"{r[8]:.2f}-{r[9]:.2f}",
+                r[10],
+                r[5],
             ]
-            for std, ret, r_s, lo_s, hi_s, step_s, n_s in swept
+            for r in swept
         ]
         if len(swept) > 1:
             best = min(swept, key=lambda r: r[2])
+            lowered = [r for r in swept if r[4] < 1.0]  # beyond the spread over batches
+            steps = [r[5] for r in swept]
             comps.append(
                 Comparison.judged(
                     f"some exploration std of the fixed policy lets the exact Q (nearly) halve "
                     f"eq. (3)'s variance on {task}",
                     "the obvious variant of the check above: is its ratio a property of the "
                     "policy's exploration noise?",
-                    "exact Q (K → ∞) against eq. (3), same batches: "
+                    "exact Q (K → ∞) against eq. (3), same batches (90% intervals): "
                     + ", ".join(f"std {r[0]:g} ×{r[2]:.2f} ({r[3]:.2f}-{r[4]:.2f})" for r in swept),
                     best[2] <= 0.6,
                     if_agrees=f"At std {best[0]:g} the exact Q keeps ×{best[2]:.2f} of eq. "
                     "(3)'s variance: with that exploration noise the task can show the effect "
-                    "(the GP estimators above ran at the learning curves' std only).",
-                    if_differs="At no exploration std tried does the exact Q come near halving "
-                    "eq. (3)'s variance (best "
-                    f"×{best[2]:.2f}, at std {best[0]:g}): the dynamics are deterministic, so "
-                    "the return after (s_t, a_t) varies only through the later exploration "
-                    "noise, while the score times V(s) that a baseline removes carries most of "
-                    "eq. (3)'s variance at every std. The negative check above is not an "
-                    "artefact of the chosen noise level.",
+                    "(eq. (4) with the GP there: the next row and the sweep table).",
+                    if_differs="At no exploration std tried does the exact Q halve eq. (3)'s "
+                    f"variance (best ×{best[2]:.2f}, at std {best[0]:g})"
+                    + (
+                        "; it lowers it beyond the spread over batches at std "
+                        + ", ".join(f"{r[0]:g} (by {100 * (1 - r[2]):.0f}%)" for r in lowered)
+                        if lowered
+                        else ""
+                    )
+                    + ". The dynamics are deterministic: the return after (s_t, a_t) varies "
+                    "only through the later exploration noise, the one part Q(s_t, a_t) in "
+                    "place of G_t removes; a per-step baseline alone leaves "
+                    f"×{min(steps):.2g}-×{max(steps):.2g} across the stds.",
                 )
             )
+            if lowered:
+                r = min(lowered, key=lambda r: r[2])
+                comps.append(
+                    Comparison.judged(
+                        f"eq. (4) with the GP lowers eq. (3)'s variance on {task} where the "
+                        "exact Q does",
+                        "§2.2.2: 'the variance of the estimation can be significantly reduced' "
+                        "(eq. 4 against eq. 3), tested where the task can show a reduction",
+                        f"std {r[0]:g}: eq. (4) with the GP ×{r[7]:.2f} ({r[8]:.2f}-{r[9]:.2f}; "
+                        f"its action length scale {r[10]:.2f} policy std), the exact Q "
+                        f"×{r[2]:.2f} ({r[3]:.2f}-{r[4]:.2f}), same batches",
+                        r[9] < 1.0,
+                        if_agrees="The fitted GP's Q lowers the variance beyond the spread over "
+                        f"batches too, by {100 * (1 - r[7]):.0f}% against the exact Q's "
+                        f"{100 * (1 - r[2]):.0f}%.",
+                        if_differs="The exact Q lowers the variance there, but eq. (4) with the "
+                        f"fitted GP does not beyond the spread over batches (×{r[7]:.2f}): the "
+                        "GP's Q is the limit.",
+                    )
+                )
         q4 = f"GP action values reduce the gradient's variance on {task}"
         r4 = (
             "§2.2.2: 'the variance of the estimation can be significantly reduced' "
@@ -1092,6 +1156,9 @@ def _(m: dict, ctx: Context) -> Result:
                     "mean discounted return",
                     "exact-Q variance / eq. (3)'s (K → ∞)",
                     "90% bootstrap interval",
+                    "eq. (4) GP's variance / eq. (3)'s",
+                    "90% bootstrap interval ",
+                    "GP action length scale (policy std)",
                     "per-step baseline's variance / eq. (3)'s",
                 ],
                 sweep_rows,
@@ -1099,7 +1166,9 @@ def _(m: dict, ctx: Context) -> Result:
                 f"other exploration stds; {m.get('sweep_reps', m['reps'])} independent "
                 "batches per swept std (the main table's row: its own), eq. (3), "
                 "eq. (3) with the cross-fitted per-step baseline and eq. (4) with the exact Q "
-                "(16 nested roll-outs per pair, their noise subtracted) on the same batches. "
+                "(16 nested roll-outs per pair, their noise subtracted) and with the GP "
+                "(hyperparameters fitted on a pilot batch at that std, as in the main table) "
+                "on the same batches. "
                 "A variance ratio needs no reference gradient. The learning curves' std is "
                 "the main table's row (its largest oracle roll-out count). Where the exact Q "
                 "keeps about ×1, no estimate of Q at the sampled actions can lower eq. (3)'s "
