@@ -411,3 +411,35 @@ def test_pg_gym_sets_the_fast_log_gain_task_beside_the_linear_one(tmp_path, monk
     assert side.ours.endswith("0/2 end below -1908, 0/2 fall below their start")
     # the slow pair's comparison is not made without its tasks
     assert not any(c.quantity.startswith("wam-ball: log-") for c in result.comparisons)
+    assert not any("weighted alike" in c.quantity for c in result.comparisons)
+
+
+def test_pg_gym_sets_the_all_steps_methods_beside_their_gamma_t_ones(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+
+    def run(method, seed, ret):
+        return {
+            "task": "wam-track",
+            "method": method,
+            "seed": seed,
+            "budget": 200_000,
+            "steps": [4_000, 8_000, 12_000, 16_000],
+            "mean_return": ret,
+            "solved_at": -8.0,
+        }
+
+    runs = {
+        "a": run("mc", 0, [-50.0, -30.0, -20.0, -19.0]),
+        "b": run("mc-all-steps", 0, [-50.0, -20.0, -9.0, -7.0]),
+        "c": run("gp-baseline-all-steps", 0, [-50.0, -20.0, -9.0, -7.0]),  # no gamma^t twin
+    }
+    (tmp_path / "rl_learning_wam_track.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": runs})
+    )
+    _, result = _run("pg-gym")
+    (side,) = [c for c in result.comparisons if "weighted alike" in c.quantity]
+    assert side.quantity.startswith("wam-track: mc with every step") and side.agrees is None
+    assert side.ours.startswith("gamma^t: final -23 [-23, -23], 0/1 reach -8")
+    assert "all steps: final -12 [-12, -12], 1/1 reach -8, median step 16,000" in side.ours

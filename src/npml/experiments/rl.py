@@ -1607,6 +1607,38 @@ def _gains_comparison(entries: list[dict], linear: str = "wam-ball") -> Comparis
     )
 
 
+#: suffix of the methods that weight every step alike (``state_discount=False``)
+_ALL_STEPS = "-all-steps"
+
+
+def _all_steps_comparisons(entries: list[dict]) -> list[Comparison]:
+    """Per task, each npml method run both with the ``gamma^t`` step weights (npml's
+    default) and with every step weighted alike (``<method>-all-steps``), side by side."""
+    from ..rl.tasks import TASKS
+
+    by = {(e["task"], e["method"]): e["runs"] for e in entries if e["runs"][0]["source"] == "npml"}
+    out = []
+    for (task, method), runs in sorted(by.items()):
+        if not method.endswith(_ALL_STEPS) or (task, method[: -len(_ALL_STEPS)]) not in by:
+            continue
+        base = method[: -len(_ALL_STEPS)]
+        thr, extra = TASKS[task].solved_at, _EXTRA_THRESHOLDS.get(task, ())
+        out.append(
+            Comparison(
+                f"{task}: {base} with every step weighted alike against gamma^t step weights",
+                "eqs. (3)-(4) as printed weight every step alike; npml's default weights step t "
+                "by gamma^t (unbiased for the discounted return from the start, which on long "
+                "episodes is their first 1 / (1 - gamma) steps)",
+                f"gamma^t: {_ball_summary(by[(task, base)], thr, extra)}; all steps: "
+                f"{_ball_summary(runs, thr, extra)}",
+                None,
+                "Same learner, seeds, budget and learning rate; final: mean return of the last 3 "
+                "iterations, median [quartiles] over seeds.",
+            )
+        )
+    return out
+
+
 @pg_gym.render
 def _(m: dict, ctx: Context) -> Result:
     import matplotlib.pyplot as plt
@@ -1886,6 +1918,7 @@ def _(m: dict, ctx: Context) -> Result:
     for linear, (log, _) in _GAIN_PAIRS.items():
         if {linear, log} <= set(tasks):
             comps.append(_gains_comparison(m["runs"], linear))
+    comps += _all_steps_comparisons(m["runs"])
     # steps to reach each threshold, one row per method, tasks side by side
     cols = [(t, f"{thr:g}") for t in tasks for thr in _thresholds(t)]
     methods: dict = {}
