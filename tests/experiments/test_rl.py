@@ -288,21 +288,28 @@ def test_pg_gym_shows_the_ball_task_with_its_oracle(tmp_path, monkeypatch):
     assert judged.agrees is False
 
 
+def _npml_run(task: str, method: str, seed: int, ret: list, steps: list) -> dict:
+    """One npml run as bench/bench_rl.py records it (200k-step budget, the task's threshold)."""
+    from npml.rl.tasks import TASKS
+
+    return {
+        "task": task,
+        "method": method,
+        "seed": seed,
+        "budget": 200_000,
+        "steps": steps,
+        "mean_return": ret,
+        "solved_at": TASKS[task].solved_at,
+    }
+
+
 def test_pg_gym_sets_the_log_gain_ball_task_beside_the_linear_one(tmp_path, monkeypatch):
     import json
 
     monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
 
     def run(task, seed, ret):
-        return {
-            "task": task,
-            "method": "mc",
-            "seed": seed,
-            "budget": 200_000,
-            "steps": [12_000, 24_000, 36_000, 48_000],
-            "mean_return": ret,
-            "solved_at": -240.0,
-        }
+        return _npml_run(task, "mc", seed, ret, [12_000, 24_000, 36_000, 48_000])
 
     files = {
         "rl_learning_wam_ball.json": {
@@ -370,15 +377,7 @@ def test_pg_gym_sets_the_fast_log_gain_task_beside_the_linear_one(tmp_path, monk
     monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
 
     def run(task, seed, ret):
-        return {
-            "task": task,
-            "method": "mc",
-            "seed": seed,
-            "budget": 200_000,
-            "steps": [12_000, 24_000, 36_000, 48_000],
-            "mean_return": ret,
-            "solved_at": -954.0,
-        }
+        return _npml_run(task, "mc", seed, ret, [12_000, 24_000, 36_000, 48_000])
 
     runs = {
         "wam-ball-fast/mc/0": run("wam-ball-fast", 0, [-1900.0, -1000.0, -900.0, -850.0]),
@@ -420,15 +419,7 @@ def test_pg_gym_sets_the_all_steps_methods_beside_their_gamma_t_ones(tmp_path, m
     monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
 
     def run(method, seed, ret):
-        return {
-            "task": "wam-track",
-            "method": method,
-            "seed": seed,
-            "budget": 200_000,
-            "steps": [4_000, 8_000, 12_000, 16_000],
-            "mean_return": ret,
-            "solved_at": -8.0,
-        }
+        return _npml_run("wam-track", method, seed, ret, [4_000, 8_000, 12_000, 16_000])
 
     runs = {
         "a": run("mc", 0, [-50.0, -30.0, -20.0, -19.0]),
