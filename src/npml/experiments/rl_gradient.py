@@ -24,6 +24,8 @@ exact Q does not (nearly) halve eq. (3)'s variance, the task cannot show the eff
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..rl import GPPolicyGradient, Transitions
@@ -484,8 +486,10 @@ def _sparse_copy(fit: GPPolicyGradient):
     )
 
 
-def oracle_gradients(policy, data: Transitions, returns: np.ndarray, discount: float) -> dict:
-    """Eq. (4) with the nested Monte-Carlo Q of each pair, for each K of :data:`_ORACLE_K`.
+def oracle_gradients(
+    policy, data: Transitions, returns: np.ndarray, discount: float, ks=_ORACLE_K
+) -> dict:
+    """Eq. (4) with the nested Monte-Carlo Q of each pair, for each K of ``ks``.
 
     ``returns`` (n, max K) are :func:`nested_returns` of the batch's pairs.  Besides the
     gradients, ``noise``: the nested noise's contribution to the estimate's covariance
@@ -494,20 +498,14 @@ def oracle_gradients(policy, data: Transitions, returns: np.ndarray, discount: f
     pairs' noises are independent and of mean zero given the batch).
     """
     out = {}
-    for k in _ORACLE_K:
+    for k in ks:
         Q = returns[:, :k].mean(1)
         est = GPPolicyGradient("oracle", q_function=lambda S, A, t, Q=Q: Q, discount=discount)
         out[f"oracle-mc-{k}"] = est.gradient(policy, data)
-    out["noise"] = _nested_noise(policy, data, returns, discount)
-    return out
-
-
-def _nested_noise(policy, data: Transitions, returns: np.ndarray, discount: float) -> float:
-    """The nested noise's share of eq. (4)'s covariance trace at K = 1 (the ``noise`` of
-    :func:`oracle_gradients`)."""
     score = policy.log_prob_gradient(data.states, data.actions)
     w2 = data.step_discounts(discount) ** 2 * (score**2).sum(1)
-    return float(w2 @ returns.var(1, ddof=1) / data.n_episodes**2)
+    out["noise"] = float(w2 @ returns.var(1, ddof=1) / data.n_episodes**2)
+    return out
 
 
 def exact_q_batches(
@@ -570,10 +568,9 @@ def exact_q_batches(
             n_rollouts=n_rollouts,
             rng=rng,
         )
-        Q = R.mean(1)
-        est = GPPolicyGradient("oracle", q_function=lambda S, A, t, Q=Q: Q, discount=discount)
-        oracle.append(est.gradient(policy, data))
-        noise.append(_nested_noise(policy, data, R, discount))
+        o = oracle_gradients(policy, data, R, discount, ks=(n_rollouts,))
+        oracle.append(o[f"oracle-mc-{n_rollouts}"])
+        noise.append(o["noise"])
         ret.append(float(data.episode_returns(discount).mean()))
     return {
         "mc": np.array(mc),
@@ -727,6 +724,24 @@ def pg_variance_gym(ctx: Context) -> dict:
             "std_sweep": sweep,
         }
     return out
+
+
+class _Swept(NamedTuple):
+    """One exploration std of the sweep on the page: the exact Q's and the GP's variance
+    ratios against eq. (3) (with 90% intervals) and the per-step baseline's; ``n_main`` the
+    main table's roll-out count for the learning curves' std, 0 for a swept one."""
+
+    std: float
+    ret: float
+    exact: float
+    exact_lo: float
+    exact_hi: float
+    step: float
+    n_main: int
+    gp: float
+    gp_lo: float
+    gp_hi: float
+    action_ls: float
 
 
 def _ratio_interval(
@@ -937,7 +952,9 @@ def _(m: dict, ctx: Context) -> Result:
         gp_o = stats[(nO, "gp")]["var"] / stats[(nO, "mc")]["var"]
         gp_oi = _ratio_interval(grads[(nO, "gp")], grads[(nO, "mc")])
         swept = [
-            (t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO, gp_o, *gp_oi, ls[-1])
+            _Swept(
+                t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO, gp_o, *gp_oi, ls[-1]
+            )
         ]
         for sw in t.get("std_sweep", []):
             G3, G4, nz = (np.asarray(sw[k], float) for k in ("mc", "oracle", "noise"))
@@ -949,29 +966,29 @@ def _(m: dict, ctx: Context) -> Result:
             gp_i = _ratio_interval(Ggp, G3)
             a_ls = sw["action_length_scale"]
             swept.append(
-                (sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, None, gp_s, *gp_i, a_ls)
+                _Swept(sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, 0, gp_s, *gp_i, a_ls)
             )
-        swept.sort(key=lambda r: r[0])
+        swept.sort(key=lambda r: r.std)
         sweep_rows += [
             [
                 task,
-                r[0],
-                "the learning curves' (main table)" if r[6] else "sweep",
-                r[6] or m["sweep_episodes"],
-                r[1],
-                r[2],
-                f"{r[3]:.2f}-{r[4]:.2f}",
-                r[7],
-                f"{r[8]:.2f}-{r[9]:.2f}",
-                r[10],
-                r[5],
+                r.std,
+                "the learning curves' (main table)" if r.n_main else "sweep",
+                r.n_main or m["sweep_episodes"],
+                r.ret,
+                r.exact,
+                f"{r.exact_lo:.2f}-{r.exact_hi:.2f}",
+                r.gp,
+                f"{r.gp_lo:.2f}-{r.gp_hi:.2f}",
+                r.action_ls,
+                r.step,
             ]
             for r in swept
         ]
         if len(swept) > 1:
-            best = min(swept, key=lambda r: r[2])
-            lowered = [r for r in swept if r[4] < 1.0]  # beyond the spread over batches
-            steps = [r[5] for r in swept]
+            best = min(swept, key=lambda r: r.exact)
+            lowered = [r for r in swept if r.exact_hi < 1.0]  # beyond the spread over batches
+            steps = [r.step for r in swept]
             comps.append(
                 Comparison.judged(
                     f"some exploration std of the fixed policy lets the exact Q (nearly) halve "
@@ -979,16 +996,19 @@ def _(m: dict, ctx: Context) -> Result:
                     "the obvious variant of the check above: is its ratio a property of the "
                     "policy's exploration noise?",
                     "exact Q (K → ∞) against eq. (3), same batches (90% intervals): "
-                    + ", ".join(f"std {r[0]:g} ×{r[2]:.2f} ({r[3]:.2f}-{r[4]:.2f})" for r in swept),
-                    best[2] <= 0.6,
-                    if_agrees=f"At std {best[0]:g} the exact Q keeps ×{best[2]:.2f} of eq. "
+                    + ", ".join(
+                        f"std {r.std:g} ×{r.exact:.2f} ({r.exact_lo:.2f}-{r.exact_hi:.2f})"
+                        for r in swept
+                    ),
+                    best.exact <= 0.6,
+                    if_agrees=f"At std {best.std:g} the exact Q keeps ×{best.exact:.2f} of eq. "
                     "(3)'s variance: with that exploration noise the task can show the effect "
                     "(eq. (4) with the GP there: the next row and the sweep table).",
                     if_differs="At no exploration std tried does the exact Q halve eq. (3)'s "
-                    f"variance (best ×{best[2]:.2f}, at std {best[0]:g})"
+                    f"variance (best ×{best.exact:.2f}, at std {best.std:g})"
                     + (
                         "; it lowers it beyond the spread over batches at std "
-                        + ", ".join(f"{r[0]:g} (by {100 * (1 - r[2]):.0f}%)" for r in lowered)
+                        + ", ".join(f"{r.std:g} (by {100 * (1 - r.exact):.0f}%)" for r in lowered)
                         if lowered
                         else ""
                     )
@@ -999,22 +1019,23 @@ def _(m: dict, ctx: Context) -> Result:
                 )
             )
             if lowered:
-                r = min(lowered, key=lambda r: r[2])
+                r = min(lowered, key=lambda r: r.exact)
                 comps.append(
                     Comparison.judged(
                         f"eq. (4) with the GP lowers eq. (3)'s variance on {task} where the "
                         "exact Q does",
                         "§2.2.2: 'the variance of the estimation can be significantly reduced' "
                         "(eq. 4 against eq. 3), tested where the task can show a reduction",
-                        f"std {r[0]:g}: eq. (4) with the GP ×{r[7]:.2f} ({r[8]:.2f}-{r[9]:.2f}; "
-                        f"its action length scale {r[10]:.2f} policy std), the exact Q "
-                        f"×{r[2]:.2f} ({r[3]:.2f}-{r[4]:.2f}), same batches",
-                        r[9] < 1.0,
+                        f"std {r.std:g}: eq. (4) with the GP ×{r.gp:.2f} "
+                        f"({r.gp_lo:.2f}-{r.gp_hi:.2f}; its action length scale "
+                        f"{r.action_ls:.2f} policy std), the exact Q "
+                        f"×{r.exact:.2f} ({r.exact_lo:.2f}-{r.exact_hi:.2f}), same batches",
+                        r.gp_hi < 1.0,
                         if_agrees="The fitted GP's Q lowers the variance beyond the spread over "
-                        f"batches too, by {100 * (1 - r[7]):.0f}% against the exact Q's "
-                        f"{100 * (1 - r[2]):.0f}%.",
+                        f"batches too, by {100 * (1 - r.gp):.0f}% against the exact Q's "
+                        f"{100 * (1 - r.exact):.0f}%.",
                         if_differs="The exact Q lowers the variance there, but eq. (4) with the "
-                        f"fitted GP does not beyond the spread over batches (×{r[7]:.2f}): the "
+                        f"fitted GP does not beyond the spread over batches (×{r.gp:.2f}): the "
                         "GP's Q is the limit.",
                     )
                 )
