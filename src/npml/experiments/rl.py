@@ -1555,6 +1555,13 @@ def _ball_summary(runs: list[dict], threshold: float, extra: tuple[float, ...] =
     )
 
 
+def _npml_runs(entries: list[dict]) -> dict:
+    """(task, method) -> runs, of npml's learners only."""
+    return {
+        (e["task"], e["method"]): e["runs"] for e in entries if e["runs"][0]["source"] == "npml"
+    }
+
+
 #: ball tasks with linear stiffness -> (the same task with log-parameterised stiffness, why
 #: the log task was made: the report column of their side-by-side comparison)
 _GAIN_PAIRS = {
@@ -1577,11 +1584,7 @@ def _gains_comparison(entries: list[dict], linear: str = "wam-ball") -> Comparis
     from ..rl.tasks import TASKS
 
     log, why = _GAIN_PAIRS[linear]
-    by = {
-        (e["task"], e["method"]): e["runs"]
-        for e in entries
-        if e["runs"][0]["source"] == "npml" and e["task"] in (linear, log)
-    }
+    by = _npml_runs(entries)
     methods = sorted({mth for t, mth in by if ((linear, mth) in by) and t == log})
     thr = TASKS[linear].solved_at
     extra = _EXTRA_THRESHOLDS.get(linear, ())
@@ -1616,7 +1619,7 @@ def _all_steps_comparisons(entries: list[dict]) -> list[Comparison]:
     default) and with every step weighted alike (``<method>-all-steps``), side by side."""
     from ..rl.tasks import TASKS
 
-    by = {(e["task"], e["method"]): e["runs"] for e in entries if e["runs"][0]["source"] == "npml"}
+    by = _npml_runs(entries)
     out = []
     for (task, method), runs in sorted(by.items()):
         if not method.endswith(_ALL_STEPS) or (task, method[: -len(_ALL_STEPS)]) not in by:
