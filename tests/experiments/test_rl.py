@@ -434,3 +434,44 @@ def test_pg_gym_sets_the_all_steps_methods_beside_their_gamma_t_ones(tmp_path, m
     assert side.quantity.startswith("wam-track: mc with every step") and side.agrees is None
     assert side.ours.startswith("gamma^t: final -23 [-23, -23], 0/1 reach -8")
     assert "all steps: final -12 [-12, -12], 1/1 reach -8, median step 16,000" in side.ours
+
+
+def test_pg_gym_shows_the_steering_task_beside_the_pd_class(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setenv("NPML_BENCH_RESULTS", str(tmp_path))
+
+    def run(task, method, seed, ret):
+        return _npml_run(task, method, seed, ret, [12_000, 24_000, 36_000, 48_000])
+
+    runs = {
+        "a": run("wam-ball-fast-steer", "mc-all-steps", 0, [-390.0, -120.0, -40.0, -30.0]),
+        "b": run("wam-ball-fast-steer", "mc-all-steps", 1, [-400.0, -200.0, -60.0, -36.0]),
+        "c": run("wam-ball-fast-steer", "mc", 0, [-390.0, -650.0, -660.0, -600.0]),
+        "d": run("wam-ball-fast", "mc", 0, [-1900.0, -1000.0, -600.0, -470.0]),
+    }
+    (tmp_path / "rl_learning_wam_ball_fast_steer.json").write_text(
+        json.dumps({"command": "c", "date": "d", "machine": "x", "runs": runs})
+    )
+    m, result = _run("pg-gym")  # quick: one episode per oracle, seed 0
+    cls = m["wam_ball_steering_reference"]
+    assert cls["in_class"]["steering"] > -39 and cls["start"]["steering"] < -100
+    assert cls["in_class"]["gains"] == [0.0, 2.0, 2.0]
+    # one oracle for both fast tasks
+    assert "wam_ball_fast_reference" in m and "wam_ball_reference" not in m
+    cols = result.tables[1].columns[2:]
+    assert cols[-2:] == ["wam-ball-fast-steer (to -39)", "wam-ball-fast-steer (to -480)"]
+    (steer,) = [
+        c for c in result.comparisons if c.quantity.startswith("wam-ball-fast-steer: a learner")
+    ]
+    # finals are the means of the last 3 iterations: -63 and -99 (median -81)
+    assert steer.agrees is False and "reaches -39" in steer.quantity
+    assert steer.ours.startswith("npml -81.0 (best median final) | mc: final -637")
+    assert "the class at hand-found gains (0, 2, 2)" in steer.report
+    assert "mc-all-steps: final -81 [-90, -72], 2/2 reach -39, median step 48,000" in steer.ours
+    assert "the PD-on-the-ball class (wam-ball-fast) at best -690" in steer.ours
+    # not judged as a TrackingPolicy task; its all-steps run set beside its gamma^t one
+    assert not any(c.quantity.startswith("wam-ball-fast-steer: npml's") for c in result.comparisons)
+    assert any(
+        c.quantity.startswith("wam-ball-fast-steer: mc with every") for c in result.comparisons
+    )

@@ -1201,6 +1201,8 @@ _EXTRA_THRESHOLDS = {
     "pendulum-swingup": (-400.0,),
     "wam-ball-fast": (-480.0,),
     "wam-ball-fast-log": (-480.0,),
+    # the PD class's best on the fast circle, to set the steering class beside it
+    "wam-ball-fast-steer": (-480.0,),
 }
 
 
@@ -1218,8 +1220,9 @@ def _thresholds(task: str) -> tuple[float, ...]:
     reproduces="Report §2 ('real-life problems', §7 'larger real-life robotic systems'): "
     "learning curves (median and quartiles over seeds) on Pendulum swing-up, "
     "MountainCarContinuous, CartPole and the simulated WAM's reaching, tracking and "
-    "ball-on-a-string tasks (slow, with linear or log-parameterised stiffness, and fast), and "
-    "environment steps to reach -200 / 90 / 475 / -10 / -8 / -240 / -954, "
+    "ball-on-a-string tasks (slow, with linear or log-parameterised stiffness, and fast, with "
+    "the PD class or a class that steers the ball through the string), and "
+    "environment steps to reach -200 / 90 / 475 / -10 / -8 / -240 / -954 / -39, "
     "from bench/bench_rl.py and "
     "bench/bench_rl_peers.py "
     "(too long for the page's budget), beside rl-baselines3-zoo's published numbers.",
@@ -1316,6 +1319,16 @@ def pg_gym(ctx: Context) -> dict:
 
         task = next(t for t in BALL_ORACLES if _WAM_ORACLES[t][0] == key)
         out[key] = wam_ball_reference(1 if ctx.quick else 10, **BALL_ORACLES[task])
+    if any(TASKS[t].steering for t, _ in curves):
+        # the steering class's hand-found gains and its start, without exploration
+        # (deterministic; about 2.4 s per episode: 1 on the quick page, else 10 each)
+        from ..rl.tasks import wam_ball_steering_reference
+
+        n = 1 if ctx.quick else 10
+        out["wam_ball_steering_reference"] = {
+            "in_class": wam_ball_steering_reference(n),
+            "start": wam_ball_steering_reference(n, gains=(0.0, 0.0, 0.0)),
+        }
     if any(t == "pendulum-swingup" for t, _ in curves):
         # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
         out["swingup_optimum"] = _swingup_optimum(*((101, 81, 9) if ctx.quick else (151, 121, 11)))
@@ -1421,6 +1434,9 @@ _REFERENCE = {
     "the string pendulum, the flange tracked by a Jacobian-transpose PD law)",
     "wam-ball-fast-log": "no published number (wam-ball-fast with the stiffness "
     "log-parameterised); oracle: the wam-ball-fast one",
+    "wam-ball-fast-steer": "no published number (the fast circle with a policy class that "
+    "steers the ball through the string: the oracle's law read from observations, three "
+    "gains learned from zero); oracle: the wam-ball-fast one",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)
@@ -1431,6 +1447,10 @@ _WAM_ORACLES = {
     "wam-ball-log": ("wam_ball_reference", "PD-on-the-ball oracle"),
     "wam-ball-fast": ("wam_ball_fast_reference", "ball-through-the-string oracle (0.62 s)"),
     "wam-ball-fast-log": ("wam_ball_fast_reference", "ball-through-the-string oracle (0.62 s)"),
+    "wam-ball-fast-steer": (
+        "wam_ball_fast_reference",
+        "ball-through-the-string oracle (0.62 s)",
+    ),
 }
 
 
@@ -1607,6 +1627,52 @@ def _gains_comparison(entries: list[dict], linear: str = "wam-ball") -> Comparis
         "'fall below their start': runs whose return went below their first iteration's at "
         "some iteration (with linear gains a stiffness gone negative, the arm pushing the "
         "ball away; log gains stay positive, and there it is a gain shrunk towards zero).",
+    )
+
+
+def _steering_comparison(m: dict, rows: list, task: str) -> Comparison:
+    """The fast circle learned in a class that can follow it (a steering task), beside the
+    PD class's best on the same circle and the simulator-reading oracle."""
+    from ..rl.tasks import TASKS
+
+    thr = TASKS[task].solved_at
+    by = _npml_runs(m["runs"])
+    parts = [
+        f"{mth}: {_ball_summary(runs, thr, _EXTRA_THRESHOLDS.get(task, ()))}"
+        for (t, mth), runs in sorted(by.items())
+        if t == task
+    ]
+    best = _best_npml_final(rows, task)
+    pd_best = _best_npml_final(rows, "wam-ball-fast")
+    ref = m.get(_WAM_ORACLES[task][0], {})
+    cls = m.get("wam_ball_steering_reference", {})
+    claim = "§3, Fig. 3c: on the fast circle 'the ball on the tracked trajectory' (FWGP)"
+    if "tracking" in ref:
+        claim += f"; the simulator-reading oracle here {ref['tracking']:.1f}"
+    if cls:
+        g = ", ".join(f"{v:g}" for v in cls["in_class"]["gains"])
+        claim += (
+            f"; the class at hand-found gains ({g}) {cls['in_class']['steering']:.1f} "
+            f"({1000 * cls['in_class']['steering_mean_distance']:.1f} mm), at its start "
+            f"(0, 0, 0) {cls['start']['steering']:.1f}"
+        )
+    return Comparison.judged(
+        f"{task}: a learner whose class can follow the fast circle (BallSteeringPolicy: "
+        f"[ball_kp, ball_kd, mass] from zero) reaches {thr:g}, twice the oracle's return",
+        claim,
+        f"npml {best:.1f} (best median final) | "
+        + " | ".join(parts)
+        + (
+            f" | the PD-on-the-ball class (wam-ball-fast) at best {pd_best:.1f}"
+            if np.isfinite(pd_best)
+            else ""
+        ),
+        bool(np.isfinite(best) and best > thr),
+        if_agrees="In a class that holds the string's inverse model, policy-gradient "
+        "learning tunes the gains to follow the fast circle, which no gains of the PD law on "
+        "the ball can (its best holds the ball near the centre, about -480).",
+        if_differs="The learner does not reach the threshold within the budget, although "
+        "its class can (the hand-found gains above).",
     )
 
 
@@ -1884,6 +1950,9 @@ def _(m: dict, ctx: Context) -> Result:
     from ..rl.tasks import BALL_ORACLES
 
     for task in (t for t in tasks if t in BALL_ORACLES and _WAM_ORACLES[t][0] in m):
+        if TASKS[task].steering:  # its class is not TrackingPolicy: its own comparison
+            comps.append(_steering_comparison(m, rows, task))
+            continue
         ref = m[_WAM_ORACLES[task][0]]
         best = _best_npml_final(rows, task)
         k_in = BALL_ORACLES[task].get("in_class_k", (2.0, 2.0, 10.0))
@@ -1965,7 +2034,9 @@ def _(m: dict, ctx: Context) -> Result:
                 "(wam-ball-fast, 0.62 s per revolution: twice the return of the PD law on the "
                 "ball, which does not track that circle; -480 is the ball held at the circle's "
                 "centre; its oracle steers the ball through the string; wam-ball-fast-log: "
-                "log-parameterised stiffness, whose start already returns about -830). "
+                "log-parameterised stiffness, whose start already returns about -830), -39 on "
+                "wam-ball-fast-steer (the fast circle learned in BallSteeringPolicy, the "
+                "oracle's string-pivot law on observations: twice the oracle's return). "
                 "npml: mean "
                 "return of each "
                 "iteration's training episodes; stable-baselines3: running mean of 10 training "

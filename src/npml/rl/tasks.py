@@ -27,7 +27,11 @@ log-parameterised, ``TrackingPolicy(gains="log")``, so that it stays positive),
 "solved" at -954, twice the return of the PD law on the ball's error, which does not track
 that circle; its oracle steers the ball through the string,
 :func:`wam_ball_tracking_reference`), ``"wam-ball-fast-log"`` (the fast circle with
-``"wam-ball-log"``'s log-parameterised stiffness and start), ``"lq"``
+``"wam-ball-log"``'s log-parameterised stiffness and start), ``"wam-ball-fast-steer"``
+(the fast circle with a policy class that can follow it, :class:`BallSteeringPolicy`: the
+oracle's string-pivot law on observations alone, three gains learned from zero, on the
+environment wrapped by :func:`ball_history_observation`; "solved" at -39, twice the
+oracle's return), ``"lq"``
 (``npml/LinearQuadratic-v0``, the oracle).
 """
 
@@ -35,26 +39,29 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import ClassVar
 
 import numpy as np
 
-from ..utils import check_array_arg, check_int_arg, check_option, check_scalar_arg
+from ..utils import check_array_arg, check_int_arg, check_scalar_arg
+from ._ball_steering import BallSteeringPolicy, ball_history_observation
 from ._learner import PolicyGradientLearner
-from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy, _GaussianPolicy
+from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy
 from ._policy_gradient import GPPolicyGradient
+from ._wam_policies import ReachFeatures, TrackingPolicy
 
 __all__ = [
     "BALL_ORACLES",
     "METHODS",
     "TASKS",
+    "BallSteeringPolicy",
     "ReachFeatures",
     "TaskSetup",
     "TrackingPolicy",
+    "ball_history_observation",
     "first_step_reaching",
     "make_learner",
     "wam_ball_reference",
+    "wam_ball_steering_reference",
     "wam_ball_tracking_reference",
     "wam_reach_reference",
     "wam_track_reference",
@@ -77,14 +84,19 @@ class TaskSetup:
     #: keyword arguments of the task's :class:`TrackingPolicy` beyond the set-up's own, as
     #: (name, value) pairs (the WAM tracking and ball tasks only)
     policy_kwargs: tuple = ()
+    #: the ball steered through the string: a :class:`BallSteeringPolicy` on the
+    #: environment wrapped by :func:`ball_history_observation` (ball tasks only)
+    steering: bool = False
 
     def make_env(self):
-        """The task's environment, ``gymnasium.make(env_id, **env_kwargs)``."""
+        """The task's environment, ``gymnasium.make(env_id, **env_kwargs)`` (wrapped by
+        :func:`ball_history_observation` with ``steering``)."""
         import gymnasium as gym
 
         from .. import envs  # noqa: F401  (registers the npml/* environments)
 
-        return gym.make(self.env_id, **dict(self.env_kwargs))
+        env = gym.make(self.env_id, **dict(self.env_kwargs))
+        return ball_history_observation(env) if self.steering else env
 
     def make_policy(self):
         """A fresh policy suited to the task (zero weights: no prior knowledge; the
@@ -112,6 +124,8 @@ class TaskSetup:
             return LinearGaussianPolicy(np.zeros((7, f.n_features)), std=0.02, features=f)
         if self.env_id == "npml/WAMTrack-v0":
             return TrackingPolicy(**kw)
+        if self.env_id == "npml/WAMBallCircle-v0" and self.steering:
+            return BallSteeringPolicy(**kw)
         if self.env_id == "npml/WAMBallCircle-v0":
             # the ball's error through the flange's Jacobian: the hand-tuned oracle wants
             # ~20 N/m and 1 N m s/rad (stiffer laws pump the ball's swing), so a unit gain is
@@ -126,228 +140,6 @@ class TaskSetup:
 def _with_bias(S):
     S = np.atleast_2d(S)
     return np.hstack([S, np.ones((S.shape[0], 1))])
-
-
-@lru_cache(maxsize=1)
-def _wam_kinematics():
-    from ..sim import KinematicModel, wam_spec
-
-    return KinematicModel(wam_spec().compile())
-
-
-class ReachFeatures:
-    """Features of ``npml/WAMReach-v0`` observations: ``[J(q)^T e * scale / tau_max, 1]``.
-
-    ``e`` is the target minus the flange position (m), ``J(q)`` the flange's position
-    Jacobian at the observed joint angles and ``tau_max`` the WAM's torque limits, so that a
-    gain matrix ``c I`` on the first seven features is the Jacobian-transpose controller
-    ``tau = c scale J^T e`` in the environment's normalised torque actions.
-
-    Parameters
-    ----------
-    scale : float, default=100.0
-        Stiffness (N/m) that a unit gain stands for.
-    """
-
-    n_features = 8
-
-    def __init__(self, scale: float = 100.0):
-        self.scale = float(scale)
-
-    def __call__(self, S) -> np.ndarray:
-        """Features of observations ``S`` of shape (n, 20) (or (20,)), shape (n, 8)."""
-        S = np.atleast_2d(np.asarray(S, float))
-        if S.shape[1] != 20:
-            raise ValueError(f"S must hold 20-dimensional WAMReach observations; got {S.shape}.")
-        km = _wam_kinematics()
-        lim = km.model.actuator_ctrlrange[:, 1]
-        E = S[:, 17:20] - S[:, 14:17]
-        out = np.ones((S.shape[0], 8))
-        for i in range(S.shape[0]):
-            out[i, :7] = km._jacobian(S[i, :7]).T @ E[i]
-        out[:, :7] *= self.scale / lim
-        return out
-
-    def __repr__(self) -> str:
-        return f"ReachFeatures(scale={self.scale:g})"
-
-
-class TrackingPolicy(_GaussianPolicy):
-    """Gaussian policy of ``npml/WAMTrack-v0`` (and, with ``layout="ball"``, of
-    ``npml/WAMBallCircle-v0``): a learned task-space Jacobian-transpose law.
-
-    ``a = diag(1 / tau_max) (J(q)^T (scale K e + velocity_scale F v_ref) - damping qd)
-    + std * noise``, where ``e`` is the reference minus the flange position (m; minus the
-    ball's with ``layout="ball"``), ``v_ref``
-    the reference's velocity (m/s; the feed-forward), ``qd`` the joint velocities, ``J(q)``
-    the flange's position Jacobian at the observed joint angles and ``tau_max`` the WAM's
-    torque limits.  The learned parameters are the diagonal task-space gains
-    ``K = diag(k)`` and ``F = diag(f)``, ``theta = [k, f]`` (6 entries; ``[log k, f]`` with
-    ``gains="log"``); ``k = c (1, 1, 1)``
-    is the Jacobian-transpose PD controller of stiffness ``c scale`` N/m.  The joint damping
-    is fixed, not learned.
-
-    Why this class, measured on this task (800-step episodes of a gravity-compensated
-    7-joint arm that nothing damps): a linear policy ``W phi(s)`` on the features
-    ``J^T e``, ``J^T v_ref`` and a bias (as :class:`ReachFeatures` does for reaching), 7 x 15
-    gains all at +-0.002 (one Adam step) returned -600 against -49 for zero torque (the
-    bias column alone -174): constant torques and mixed joint terms drive the arm's
-    4-dimensional null space.  Full 3 x 3 task-space gains without damping went to -500
-    after one step of any learning rate tried (an off-diagonal or negative stiffness of
-    10 N/m makes the undamped arm unstable); with damping 5 they learned, but one seed of
-    three still diverged at learning rate 0.01.  Diagonal gains on a damped arm keep the
-    law a passive impedance for every positive ``k``.
-
-    Parameters
-    ----------
-    k : array-like of shape (3,) or None, default=None
-        Stiffness gains along x, y, z (zeros if None; ones with ``gains="log"``, which
-        needs them > 0).
-    f : array-like of shape (3,) or None, default=None
-        Feed-forward gains along x, y, z (zeros if None).
-    std : float or array-like of shape (7,), default=0.02
-        Exploration std in normalised torque units (2% of the torque limits).
-    scale : float, default=1000.0
-        Stiffness (N/m) a unit entry of ``k`` stands for.
-    velocity_scale : float, default=100.0
-        Gain (N s/m) a unit entry of ``f`` stands for.
-    damping : float, default=5.0
-        Fixed joint damping (N m s/rad), the ``kd`` of the hand-tuned oracle's range.
-    layout : {"track", "ball"}, default="track"
-        Which observation the policy reads.  ``"track"``: ``npml/WAMTrack-v0`` (23 entries;
-        the tracked point is the flange, slots 14:17, the reference 17:20 and its velocity
-        20:23).  ``"ball"``: ``npml/WAMBallCircle-v0`` (26 entries; the tracked point is the
-        ball, slots 17:20, the target 20:23 and its velocity 23:26), so that ``e`` is the
-        target minus the ball while ``J(q)`` stays the flange's Jacobian (the torques act on
-        the arm; the ball follows through the string).
-    gains : {"linear", "log"}, default="linear"
-        How ``theta`` holds the stiffness.  ``"linear"``: ``theta = [k, f]``.  ``"log"``:
-        ``theta = [log k, f]``, ``k = exp(theta[:3])``, so every step of the learner keeps
-        the stiffness positive (the law a passive impedance); the score then carries the
-        chain rule's factor ``k``.  ``theta[:3]`` is clipped to ``[-700, 700]`` before the
-        exponential (``k`` stays positive and finite for any finite ``theta``; the
-        gradient is zero beyond the clip).  The feed-forward gains stay linear.
-    """
-
-    n_actions = 7
-    #: layout -> (tracked slice, target slice, target-velocity slice, n_states, env name)
-    _LAYOUTS: ClassVar[dict] = {
-        "track": (slice(14, 17), slice(17, 20), slice(20, 23), 23, "WAMTrack"),
-        "ball": (slice(17, 20), slice(20, 23), slice(23, 26), 26, "WAMBallCircle"),
-    }
-    _GAINS = ("linear", "log")
-    #: bound of ``|log k|`` with ``gains="log"``: exp stays positive and finite
-    _LOG_CLIP = 700.0
-
-    def __init__(
-        self,
-        k=None,
-        f=None,
-        *,
-        std=0.02,
-        scale: float = 1000.0,
-        velocity_scale: float = 100.0,
-        damping: float = 5.0,
-        layout: str = "track",
-        gains: str = "linear",
-    ):
-        self.layout = check_option(layout, "layout", self._LAYOUTS)
-        self.gains = check_option(gains, "gains", self._GAINS)
-        if k is None:
-            k = np.ones(3) if self.gains == "log" else np.zeros(3)
-        self.k = check_array_arg(k, "k", shape=(3,))
-        self.f = np.zeros(3) if f is None else check_array_arg(f, "f", shape=(3,)).copy()
-        self.scale = check_scalar_arg(scale, "scale", low=0.0, include_low=False)
-        self.velocity_scale = check_scalar_arg(
-            velocity_scale, "velocity_scale", low=0.0, include_low=False
-        )
-        self.damping = check_scalar_arg(damping, "damping", low=0.0)
-        self.std = std
-
-    def __repr__(self) -> str:
-        return (
-            f"TrackingPolicy(k={np.round(self.k, 4).tolist()}, f={np.round(self.f, 4).tolist()}, "
-            f"std={np.round(self._std, 4).tolist()}, scale={self.scale:g}, "
-            f"velocity_scale={self.velocity_scale:g}, damping={self.damping:g}, "
-            f"layout={self.layout!r}"
-            + (f", gains={self.gains!r})" if self.gains != "linear" else ")")
-        )
-
-    @property
-    def k(self) -> np.ndarray:
-        """The stiffness gains (with ``gains="log"`` positive, and computed from
-        ``theta``: a copy, changed by setting ``k`` or ``theta``)."""
-        if self.gains == "log":
-            return np.exp(np.clip(self._log_k, -self._LOG_CLIP, self._LOG_CLIP))
-        return self._k
-
-    @k.setter
-    def k(self, value) -> None:
-        k = check_array_arg(value, "k", shape=(3,)).copy()
-        if self.gains == "log":
-            if np.any(k <= 0):
-                raise ValueError(f"k must be > 0 with gains='log'; got {k.tolist()}.")
-            self._log_k = np.log(k)
-        else:
-            self._k = k
-
-    @property
-    def n_states(self) -> int:
-        """Length of the observations the layout reads (23 or 26)."""
-        return self._LAYOUTS[self.layout][3]
-
-    @property
-    def theta(self) -> np.ndarray:
-        return np.concatenate([self._log_k if self.gains == "log" else self._k, self.f])
-
-    @theta.setter
-    def theta(self, value) -> None:
-        t = check_array_arg(value, "theta", shape=(6,))
-        if self.gains == "log":
-            self._log_k = t[:3].copy()
-        else:
-            self._k = t[:3].copy()
-        self.f = t[3:].copy()
-
-    def _check_S(self, S) -> np.ndarray:
-        S = np.atleast_2d(check_array_arg(S, "S", ndim=(1, 2)))
-        n, name = self._LAYOUTS[self.layout][3:]
-        if S.shape[1] != n:
-            what = "ball, target" if self.layout == "ball" else "reference"
-            raise ValueError(
-                f"S must hold {n}-dimensional {name} observations (q, qd, flange, {what}, "
-                f"{what.split()[-1]} velocity); got shape {S.shape}."
-            )
-        return S
-
-    def _terms(self, S):
-        """Per (checked) state: ``diag(1/tau_max) J^T`` (n, 7, 3), the scaled error and
-        feed-forward (n, 3) each, and ``1 / tau_max`` (7,)."""
-        km = _wam_kinematics()
-        inv = 1.0 / km.model.actuator_ctrlrange[:, 1]
-        JT = np.empty((S.shape[0], 7, 3))
-        for i in range(S.shape[0]):
-            JT[i] = km._jacobian(S[i, :7]).T * inv[:, None]
-        tracked, target, velocity = self._LAYOUTS[self.layout][:3]
-        E = (S[:, target] - S[:, tracked]) * self.scale
-        V = S[:, velocity] * self.velocity_scale
-        return JT, E, V, inv
-
-    def mean(self, S) -> np.ndarray:
-        """Mean action of each state, shape (n, 7)."""
-        S = self._check_S(S)
-        JT, E, V, inv = self._terms(S)
-        mu = np.einsum("njm,nm->nj", JT, E * self.k + V * self.f)
-        return mu - self.damping * S[:, 7:14] * inv
-
-    def mean_jacobian(self, S) -> np.ndarray:
-        """``d mu(s) / d theta``, shape (n, 7, 6)."""
-        JT, E, V, _ = self._terms(self._check_S(S))
-        if self.gains == "log":
-            # chain rule: d k / d log k = k inside the clip, 0 beyond it
-            inside = np.abs(self._log_k) < self._LOG_CLIP
-            E = E * np.where(inside, self.k, 0.0)
-        return np.concatenate([JT * E[:, None, :], JT * V[:, None, :]], axis=2)
 
 
 def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 5.0) -> dict:
@@ -380,13 +172,13 @@ def wam_reach_reference(n_episodes: int = 10, *, kp: float = 400.0, kd: float = 
 
 
 def _controller_episodes(
-    env_id: str, controllers: dict, n_episodes: int, trace=None, env_kwargs=None
+    env_id: str, controllers: dict, n_episodes: int, trace=None, env_kwargs=None, wrap=None
 ):
     """Run fixed controllers on seeded episodes of a WAM task: the loop of the oracles.
 
     ``controllers`` maps a name to ``rule(obs, sim) -> torque action`` (clipped to [-1, 1]
     here); every controller gets the episodes seeded ``0 .. n_episodes - 1``, on
-    ``gymnasium.make(env_id, **env_kwargs)``.  ``trace``,
+    ``gymnasium.make(env_id, **env_kwargs)`` (passed through ``wrap`` if given).  ``trace``,
     if given, maps ``(obs, info)`` after each step to a tuple of floats.  Returns
     ``{name: [episode returns]}`` and ``{name: [array (steps, n_traced) per episode]}``.
     """
@@ -395,6 +187,7 @@ def _controller_episodes(
     from .. import envs  # noqa: F401  (registers the npml/WAM* environments)
 
     env = gym.make(env_id, **(env_kwargs or {}))
+    env = env if wrap is None else wrap(env)
     sim = env.unwrapped.sim
     returns: dict[str, list] = {}
     traces: dict[str, list] = {}
@@ -693,6 +486,51 @@ def wam_ball_tracking_reference(
     }
 
 
+def wam_ball_steering_reference(
+    n_episodes: int = 10, *, gains=(0.0, 2.0, 2.0), period: float = 0.62
+) -> dict:
+    """Returns on ``npml/WAMBallCircle-v0`` of a fixed :class:`BallSteeringPolicy`: the
+    in-class policy of task ``"wam-ball-fast-steer"``.
+
+    The policy's mean action (no exploration) with ``gains = [ball_kp, ball_kd, mass]``, on
+    the environment wrapped by :func:`ball_history_observation`, episodes seeded ``0 ..
+    n_episodes - 1``.  The default gains are the best found by hand on seeds 0 and 1 of the
+    fast circle (the oracle's ball gains and a 2 kg feed-forward mass: -23 and -22; 0 and
+    5 kg: -39 and -43, -47 and -45); ``gains=(0, 0, 0)`` is the learner's start.
+
+    Parameters
+    ----------
+    n_episodes : int, default=10
+    gains : array-like of shape (3,), default=(0, 2, 2)
+    period : float, default=0.62
+        Seconds per revolution of the target.
+
+    Returns
+    -------
+    dict
+        ``{"steering": mean return, "steering_mean_distance": mean ball-to-target distance
+        over the second half of each episode (m), "gains": the gains}``.
+    """
+    n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
+    period = check_scalar_arg(period, "period", low=0.0, include_low=False)
+    policy = BallSteeringPolicy(gains)
+    returns, traces = _controller_episodes(
+        "npml/WAMBallCircle-v0",
+        {"steering": lambda obs, sim: policy.mean(obs)[0]},
+        n_episodes,
+        trace=lambda obs, info: (info["distance"],),
+        env_kwargs={"period": period},
+        wrap=ball_history_observation,
+    )
+    return {
+        "steering": float(np.mean(returns["steering"])),
+        "steering_mean_distance": float(
+            np.mean([t[len(t) // 2 :, 0].mean() for t in traces["steering"]])
+        ),
+        "gains": policy.theta.tolist(),
+    }
+
+
 def _ball_tracking(
     period: float, kp: float, kv: float, kd: float, ball_kp: float, ball_kd: float, ramp: float
 ):
@@ -859,6 +697,29 @@ TASKS: dict[str, TaskSetup] = {
         env_kwargs=(("period", 0.62),),
         policy_kwargs=(("gains", "log"), ("k", (0.3, 0.3, 0.3)), ("velocity_scale", 0.25)),
     ),
+    "wam-ball-fast-steer": TaskSetup(
+        # the fast circle with a policy class that can follow it: BallSteeringPolicy, the
+        # oracle's string-pivot law on observations alone (ball velocity from the last two
+        # positions, the clock from the step count), its three gains learned from zero (no
+        # ball feedback, no inertia feed-forward: -158 and -292 on seeds 0 and 1).  "Solved"
+        # at -39, twice the oracle's -19.5 (wam_ball_tracking_reference); the class's own
+        # best found by hand, gains (0, 2, 2), returns -23 and -22 on seeds 0 and 1.  The
+        # exploration std is 0.01 (TrackingPolicy's 0.02 costs more here: mc-all-steps on
+        # seed 0 was at -62 after 60k steps against -39 at 0.01).  Learn it with every step
+        # weighted alike (mc-all-steps): with gamma^t the gradient is that of the return
+        # discounted from the start, which the gains hardly change (the mean policy's, seeds
+        # 0 and 1: -24.2 at ball_kd 0.3, -29.0 at -0.3, while the undiscounted return goes
+        # from -580 to -97), so it is noise against the later steps' variance
+        "npml/WAMBallCircle-v0",
+        200_000,
+        -39.0,
+        5,
+        learning_rate=0.3,
+        discount=0.995,
+        env_kwargs=(("period", 0.62),),
+        policy_kwargs=(("std", 0.01),),
+        steering=True,
+    ),
     "lq": TaskSetup(
         "npml/LinearQuadratic-v0", 6_000, float("nan"), 10, learning_rate=0.05, discount=0.95
     ),
@@ -880,6 +741,7 @@ BALL_ORACLES: dict[str, dict] = {
     },
 }
 BALL_ORACLES["wam-ball-fast-log"] = dict(BALL_ORACLES["wam-ball-fast"])
+BALL_ORACLES["wam-ball-fast-steer"] = dict(BALL_ORACLES["wam-ball-fast"])
 
 #: method -> (GPPolicyGradient arguments, exploration rule)
 METHODS: dict[str, tuple[dict, str]] = {
@@ -936,7 +798,7 @@ def make_learner(task: str, method: str, seed: int, *, capacity: int = 100):
     kwargs, exploration = METHODS[method]
     est = GPPolicyGradient(discount=setup.discount, capacity=capacity, random_state=seed, **kwargs)
     return PolicyGradientLearner(
-        setup.make_env() if setup.env_kwargs else setup.env_id,
+        setup.make_env() if setup.env_kwargs or setup.steering else setup.env_id,
         setup.make_policy(),
         estimator=est,
         exploration=exploration,
