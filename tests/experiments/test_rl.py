@@ -1,6 +1,7 @@
 """The rl section of the report: each experiment's metrics on its quick setting."""
 
 import numpy as np
+import pytest
 
 from npml.experiments import run_experiment
 
@@ -455,7 +456,11 @@ def test_pg_gym_shows_the_steering_task_beside_the_pd_class(tmp_path, monkeypatc
     )
     m, result = _run("pg-gym")  # quick: one episode per oracle, seed 0
     cls = m["wam_ball_steering_reference"]
-    assert cls["in_class"]["steering"] > -39 and cls["start"]["steering"] < -100
+    start = cls["start"]["wam-ball-fast-steer"]
+    assert (
+        cls["in_class"]["steering"] > -39 and start["steering"] < cls["in_class"]["steering"] - 30
+    )
+    assert start["gains"] == pytest.approx([0.3, 0.3, 0.3])
     assert cls["in_class"]["gains"] == [0.0, 2.0, 2.0]
     # one oracle for both fast tasks
     assert "wam_ball_fast_reference" in m and "wam_ball_reference" not in m
@@ -468,6 +473,7 @@ def test_pg_gym_shows_the_steering_task_beside_the_pd_class(tmp_path, monkeypatc
     assert steer.agrees is False and "reaches -39" in steer.quantity
     assert steer.ours.startswith("npml -81.0 (best median final) | mc: final -637")
     assert "the class at hand-found gains (0, 2, 2)" in steer.report
+    assert "at the learner's start (0.3, 0.3, 0.3)" in steer.report
     assert "mc-all-steps: final -81 [-90, -72], 2/2 reach -39, median step 48,000" in steer.ours
     assert "the PD-on-the-ball class (wam-ball-fast) at best -690" in steer.ours
     # not judged as a TrackingPolicy task; its all-steps run set beside its gamma^t one

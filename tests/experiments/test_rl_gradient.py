@@ -2,6 +2,8 @@
 linear-quadratic task, the nested-roll-out oracle Q (its numpy simulators step for step
 against gymnasium, its Q against the closed form), and the metrics on the quick setting."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -243,12 +245,27 @@ def test_pg_variance_gym_quick_metrics(quick):
         assert sw["noise"].shape == (m["reps"],) and np.all(sw["noise"] > 0)
         assert sw["estimators"]["gp"].shape == (m["reps"], t["n_params"])
         assert 0.3 <= sw["action_length_scale"] <= 10.0 + 1e-9
-    # per task: the oracle check, eq. (4), GP against MC, the sweep, and eq. (4) at the
-    # swept std where the exact Q lowers the variance beyond the spread (if one does)
-    assert 4 * len(m["tasks"]) <= len(result.comparisons) <= 5 * len(m["tasks"])
+        # and a policy the Monte-Carlo learner trained (quick: one iteration), at the
+        # task's std, measured on the same kind of batches
+        tr = t["trained"]
+        assert tr["std"] == t["std"] and tr["k"] == 16 and tr["training_steps"] > 0
+        assert tr["mc"].shape == (m["reps"], t["n_params"]) and np.isfinite(tr["training_return"])
+        assert np.all(np.isfinite(tr["oracle"])) and np.all(tr["noise"] > 0)
+    # per task: the oracle check, eq. (4), GP against MC, the sweep, the trained policy and
+    # eq. (4) at the swept std where the exact Q lowers the variance beyond the spread
+    assert 5 * len(m["tasks"]) <= len(result.comparisons) <= 6 * len(m["tasks"])
+    trained = [c for c in result.comparisons if c.quantity.startswith("at a policy the Monte")]
+    assert len(trained) == len(m["tasks"]) and all(c.agrees is not None for c in trained)
     assert len(result.tables) == len(m["tasks"]) + 1
     sweep = result.tables[-1]
-    assert len(sweep.rows) == 2 * len(m["tasks"])  # the task's own std and the swept one
+    # the task's own std, the swept one and the trained policy
+    assert len(sweep.rows) == 3 * len(m["tasks"])
     assert all(0 < r[5] < 3 and 0 < r[7] < 3 for r in sweep.rows)
-    assert sorted(r[1] for r in sweep.rows if r[0] == "Pendulum-v1") == [0.25, 2.0]
+    assert sorted(r[1] for r in sweep.rows if r[0] == "Pendulum-v1") == [0.25, 2.0, 2.0]
+    assert sum(r[2].startswith("MC-trained policy") for r in sweep.rows) == len(m["tasks"])
+    # the intervals are finite numbers in a sensible range, also from the quick page's 3
+    # batches (a resample of one batch repeated has no spread: left out)
+    for r in sweep.rows:
+        lo, hi = (float(v) for v in re.fullmatch(r"(-?[\d.]+)-(-?[\d.]+)", r[6]).groups())
+        assert -10 < lo <= hi < 10
     assert "pg_variance_gym" in result.figures

@@ -12,6 +12,7 @@ from npml.rl.tasks import (
     BallSteeringPolicy,
     ball_history_observation,
     make_learner,
+    wam_ball_steering_reference,
     wam_ball_tracking_reference,
 )
 from npml.sim import WAM_ARMATURE, string_pivot
@@ -63,7 +64,7 @@ def test_steering_policy_is_the_string_pivot_law_on_the_observation():
     # MuJoCo (not the kinematic model), the clock from the simulator, the reference from the
     # environment's own circle one step ahead, the pivot from npml.sim.string_pivot
     gains = np.array([3.0, 2.0, 1.5])
-    pol = BallSteeringPolicy(gains)
+    pol = BallSteeringPolicy(*gains)
     _, _, rec, env = _episode(pol, steps=160, record=True)
     ref, centre = env.unwrapped.reference, np.array(WAMBallCircleEnv.CENTRE)
     lim = env.unwrapped.sim.torque_limits
@@ -96,8 +97,9 @@ def test_steering_policy_is_the_string_pivot_law_on_the_observation():
     assert checked > 20
 
 
-def test_steering_policy_gradients_match_finite_differences():
-    pol = BallSteeringPolicy([1.0, 2.0, 2.0], std=0.05)
+@pytest.mark.parametrize("gains", ["linear", "log"])
+def test_steering_policy_gradients_match_finite_differences(gains):
+    pol = BallSteeringPolicy(1.5, 2.0, 3.0, gains=gains, std=0.05)
     _, _, rec, _ = _episode(pol, steps=300, record=True)
     S = np.array([r[0] for r in rec[::13]])
     rng = np.random.default_rng(1)
@@ -108,6 +110,7 @@ def test_steering_policy_gradients_match_finite_differences():
         d = np.zeros(3)
         d[i] = 1e-6
         hi, lo = pol.with_theta(theta + d), pol.with_theta(theta - d)
+        assert hi.gains == gains
         cols_mu.append((hi.mean(S) - lo.mean(S)) / 2e-6)
         cols_lp.append((hi.log_prob(S, A) - lo.log_prob(S, A)) / 2e-6)
     jac = pol.mean_jacobian(S)
@@ -118,20 +121,33 @@ def test_steering_policy_gradients_match_finite_differences():
     np.testing.assert_allclose(
         pol.log_prob_gradient(S, A), lp, rtol=1e-4, atol=1e-4 * abs(lp).max()
     )
-    # linear in the effective mass: the mean at two masses differs by the mass column
-    m2 = pol.with_theta(theta + [0.0, 0.0, 1.0])
-    np.testing.assert_allclose(m2.mean(S) - pol.mean(S), jac[..., 2], rtol=1e-9, atol=1e-12)
+    lin = BallSteeringPolicy(1.5, 2.0, 3.0)
+    if gains == "linear":
+        # linear in the effective mass: the mean at two masses differs by the mass column
+        m2 = pol.with_theta(theta + np.array([0.0, 0.0, 1.0]))
+        np.testing.assert_allclose(m2.mean(S) - pol.mean(S), jac[..., 2], rtol=1e-9, atol=1e-12)
+    else:
+        # the same gains, the same law; theta holds their logarithms, d/d log g = g d/d g
+        np.testing.assert_allclose(theta, np.log([1.5, 2.0, 3.0]))
+        np.testing.assert_allclose(pol.mean(S), lin.mean(S), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(jac, lin.mean_jacobian(S) * [1.5, 2.0, 3.0], rtol=1e-12)
+        # any finite theta: positive, finite gains and a finite score
+        for t in (-1e6, -800.0, 0.0, 700.0, 1e6):
+            p = pol.with_theta([t, t, -t])
+            assert min(p.ball_kp, p.ball_kd, p.mass) > 0
+            assert np.isfinite([p.ball_kp, p.ball_kd, p.mass]).all()
+            assert np.all(np.isfinite(p.mean_jacobian(S[:2])))
 
 
 def test_steering_policy_follows_the_fast_and_the_slow_circle():
     # seed 0, the hand-found gains: -23 on the fast circle (3.9 mm over the second half;
     # the simulator-reading oracle -19), -12 on the slow one (the oracle -12.1)
-    fast, d_fast, _, _ = _episode(BallSteeringPolicy([0.0, 2.0, 2.0]))
+    fast, d_fast, _, _ = _episode(BallSteeringPolicy(0.0, 2.0, 2.0))
     assert fast > TASKS["wam-ball-fast-steer"].solved_at and d_fast[1200:].mean() < 0.008
-    slow, d_slow, _, _ = _episode(BallSteeringPolicy([0.0, 2.0, 2.0]), period=24.0)
+    slow, d_slow, _, _ = _episode(BallSteeringPolicy(0.0, 2.0, 2.0), period=24.0)
     assert slow > -20 and d_slow[1200:].mean() < 0.002
-    # the task's start (no ball damping, no feed-forward mass) swings: -158 on seed 0
-    start, _, _, _ = _episode(TASKS["wam-ball-fast-steer"].make_policy())
+    # without ball damping and feed-forward mass the ball swings: -158 on seed 0
+    start, _, _, _ = _episode(BallSteeringPolicy())
     assert start < fast - 60
 
 
@@ -141,21 +157,33 @@ def test_steering_task_wraps_the_fast_circle_and_learns_the_three_gains():
     # solved at twice the simulator-reading oracle's return (-19.5 over its 10 episodes)
     assert setup.solved_at == -39.0
     lr = make_learner("wam-ball-fast-steer", "mc", seed=0)
-    assert isinstance(lr.policy, BallSteeringPolicy) and np.all(lr.policy.theta == 0.0)
+    pol = lr.policy
+    assert isinstance(pol, BallSteeringPolicy) and pol.gains == "log"
+    # from small gains: their logarithms, so that they stay positive
+    np.testing.assert_allclose(pol.theta, np.log([0.3, 0.3, 0.3]))
+    assert pol.ball_kp == pytest.approx(0.3) and pol.std_[0] == 0.01
     assert lr.env.observation_space.shape == (53,)
     assert lr.env.unwrapped.reference.period == 0.62
-    lr.learn(2400)  # one iteration of the task's 5 episodes would be 12k; 1 episode here
+    lr.episodes_per_iter = 1
+    lr.learn(2400)  # one iteration of one 2400-step episode
+    assert lr.history_["steps"] == [2400]
     assert lr.policy_.theta.shape == (3,) and np.all(np.isfinite(lr.policy_.theta))
-    assert np.any(lr.policy_.theta != 0.0)
+    assert np.all(lr.policy_.theta != pol.theta) and lr.policy_.mass > 0
     ref = wam_ball_tracking_reference(1)
     assert ref["tracking"] > setup.solved_at
 
 
 def test_steering_policy_and_wrapper_refuse_bad_input():
-    with pytest.raises(ValueError, match=r"^gains must"):
-        BallSteeringPolicy([1.0, 2.0])
-    with pytest.raises(ValueError, match=r"^gains contains NaN"):
-        BallSteeringPolicy([1.0, np.nan, 0.0])
+    for name in ("ball_kp", "ball_kd", "mass"):
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            BallSteeringPolicy(**{name: np.nan})
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            BallSteeringPolicy(**{name: [1.0, 2.0]})
+    for name in ("ball_kp", "ball_kd", "mass"):
+        with pytest.raises(ValueError, match=rf"^{name} must be > 0 with gains='log'"):
+            BallSteeringPolicy(**{name: 0.0}, gains="log")
+    with pytest.raises(ValueError, match=r"^gains="):
+        BallSteeringPolicy(gains="exp")
     for name in ("kp", "kv", "kd", "ramp", "dt"):
         with pytest.raises(ValueError, match=rf"^{name} must"):
             BallSteeringPolicy(**{name: -1.0})
@@ -176,4 +204,11 @@ def test_steering_policy_and_wrapper_refuse_bad_input():
         ball_history_observation(gym.make("Pendulum-v1"))
     with pytest.raises(ValueError, match=r"^env must"):
         ball_history_observation("npml/WAMBallCircle-v0")
-    assert "BallSteeringPolicy(gains=[0.0, 0.0, 0.0]" in repr(pol)
+    assert repr(pol).startswith("BallSteeringPolicy(ball_kp=0, ball_kd=0, mass=0, std=")
+    assert "gains" not in repr(pol) and "gains='log'" in repr(BallSteeringPolicy(gains="log"))
+    # the oracle of the in-class return refuses bad input as well
+    for name in ("n_episodes", "period"):
+        with pytest.raises(ValueError, match=rf"^{name} must"):
+            wam_ball_steering_reference(**{name: 0})
+    with pytest.raises(ValueError, match=r"^ball_kd must"):
+        wam_ball_steering_reference(1, ball_kd=np.inf)

@@ -1325,9 +1325,15 @@ def pg_gym(ctx: Context) -> dict:
         from ..rl.tasks import wam_ball_steering_reference
 
         n = 1 if ctx.quick else 10
+        starts = {}
+        for task in sorted({t for t, _ in curves if TASKS[t].steering}):
+            p = TASKS[task].make_policy()
+            starts[task] = wam_ball_steering_reference(
+                n, ball_kp=p.ball_kp, ball_kd=p.ball_kd, mass=p.mass
+            )
         out["wam_ball_steering_reference"] = {
             "in_class": wam_ball_steering_reference(n),
-            "start": wam_ball_steering_reference(n, gains=(0.0, 0.0, 0.0)),
+            "start": starts,
         }
     if any(t == "pendulum-swingup" for t, _ in curves):
         # is -200 reachable from hanging down at all?  (about 5 s; 1.5 s on the quick grid)
@@ -1653,12 +1659,15 @@ def _steering_comparison(m: dict, rows: list, task: str) -> Comparison:
         g = ", ".join(f"{v:g}" for v in cls["in_class"]["gains"])
         claim += (
             f"; the class at hand-found gains ({g}) {cls['in_class']['steering']:.1f} "
-            f"({1000 * cls['in_class']['steering_mean_distance']:.1f} mm), at its start "
-            f"(0, 0, 0) {cls['start']['steering']:.1f}"
+            f"({1000 * cls['in_class']['steering_mean_distance']:.1f} mm)"
         )
+        if task in cls["start"]:
+            st = cls["start"][task]
+            g0 = ", ".join(f"{v:g}" for v in st["gains"])
+            claim += f", at the learner's start ({g0}) {st['steering']:.1f}"
     return Comparison.judged(
-        f"{task}: a learner whose class can follow the fast circle (BallSteeringPolicy: "
-        f"[ball_kp, ball_kd, mass] from zero) reaches {thr:g}, twice the oracle's return",
+        f"{task}: a learner whose class can follow the fast circle (BallSteeringPolicy, "
+        f"gains [ball_kp, ball_kd, mass]) reaches {thr:g}, twice the oracle's return",
         claim,
         f"npml {best:.1f} (best median final) | "
         + " | ".join(parts)

@@ -596,7 +596,7 @@ def exact_q_batches(
     "roll-outs (the oracle) and with the GP's action length scale bounded by one std.",
 )
 def pg_variance_gym(ctx: Context) -> dict:
-    from ..rl.tasks import TASKS
+    from ..rl.tasks import TASKS, make_learner
 
     episodes = [5, 20] if ctx.quick else [5, 10, 20, 40]
     reps = 3 if ctx.quick else 12
@@ -605,6 +605,7 @@ def pg_variance_gym(ctx: Context) -> dict:
     # the oracle rows' roll-out counts: n H K (H + 1) / 2 simulated steps per batch
     oracle_episodes = [5] if ctx.quick else episodes
     sweep_n = 5 if ctx.quick else 10
+    n_batches = reps if ctx.quick else _SWEEP_REPS
     out = {
         "sweep_episodes": sweep_n,
         "sweep_reps": reps if ctx.quick else _SWEEP_REPS,
@@ -669,42 +670,51 @@ def pg_variance_gym(ctx: Context) -> dict:
             if oracle is not None:
                 cell["oracle"] = {k: np.array(v) for k, v in oracle.items()}
             cells.append(cell)
+
         # the obvious variant of the fixed policy: other exploration stds, eq. (3), eq. (4)
         # with the exact Q and with the GP (its hyperparameters fitted on a pilot batch at
         # that std, as above) on the same batches; no reference: variance ratios only
+        def exact_q_entry(pol, key, setup=setup, H=H, g=g, spec=spec, task=task):
+            pilot = collect(
+                setup.env_id,
+                H,
+                pol,
+                n_pilot,
+                ctx.rng(f"{key}-pilot"),
+                fixed_length=spec["fixed_length"],
+            )
+            fit_s = GPPolicyGradient("gp", discount=g, random_state=ctx.seed_for(f"{task}-gp"))
+            fit_s.gradient(pol, pilot)
+            gp_s = GPPolicyGradient("gp", regressor=_sparse_copy(fit_s), discount=g)
+            res = exact_q_batches(
+                setup.env_id,
+                pol,
+                horizon=H,
+                discount=g,
+                n_episodes=sweep_n,
+                rngs=[ctx.rng(f"{key}-{rep}") for rep in range(n_batches)],
+                fixed_length=spec["fixed_length"],
+                estimators={"gp": gp_s},
+            )
+            ls_s = np.asarray(fit_s.q_model_.kernel_.k2.length_scale, float)
+            std = float(np.ravel(pol.std)[0])
+            return {"std": std, **res, "action_length_scale": float(ls_s[-1])}
+
         sweep = []
         for std in ctx.progress(
             _SWEEP_STDS[task][:1] if ctx.quick else _SWEEP_STDS[task], f"{task} exploration std"
         ):
             swept = fixed_policy(task)
             swept.std = std
-            pilot = collect(
-                setup.env_id,
-                H,
-                swept,
-                n_pilot,
-                ctx.rng(f"{task}-std-{std:g}-pilot"),
-                fixed_length=spec["fixed_length"],
-            )
-            fit_s = GPPolicyGradient("gp", discount=g, random_state=ctx.seed_for(f"{task}-gp"))
-            fit_s.gradient(swept, pilot)
-            gp_s = GPPolicyGradient("gp", regressor=_sparse_copy(fit_s), discount=g)
-            rngs = [
-                ctx.rng(f"{task}-std-{std:g}-{rep}")
-                for rep in range(reps if ctx.quick else _SWEEP_REPS)
-            ]
-            res = exact_q_batches(
-                setup.env_id,
-                swept,
-                horizon=H,
-                discount=g,
-                n_episodes=sweep_n,
-                rngs=rngs,
-                fixed_length=spec["fixed_length"],
-                estimators={"gp": gp_s},
-            )
-            ls_s = np.asarray(fit_s.q_model_.kernel_.k2.length_scale, float)
-            sweep.append({"std": float(std), **res, "action_length_scale": float(ls_s[-1])})
+            sweep.append(exact_q_entry(swept, f"{task}-std-{std:g}"))
+        # and a policy not shaped by hand: the learning curves' Monte-Carlo learner after
+        # its task's budget (one seed; quick: one iteration), at the task's exploration std
+        budget = setup.episodes_per_iter if ctx.quick else setup.total_steps
+        learner = make_learner(spec["setup"], "mc", seed=ctx.seed_for(f"{task}-trained"))
+        learner.learn(budget)
+        trained = exact_q_entry(learner.policy_, f"{task}-trained")
+        trained["training_steps"] = int(learner.n_steps_)
+        trained["training_return"] = float(np.mean(learner.history_["mean_return"][-3:]))
         returns = ref_data.episode_returns(g)
         out["tasks"][task] = {
             "env_id": setup.env_id,
@@ -722,6 +732,7 @@ def pg_variance_gym(ctx: Context) -> dict:
             "length_scales_a1": np.asarray(fit_a1.q_model_.kernel_.k2.length_scale, float),
             "cells": cells,
             "std_sweep": sweep,
+            "trained": trained,
         }
     return out
 
@@ -742,6 +753,49 @@ class _Swept(NamedTuple):
     gp_lo: float
     gp_hi: float
     action_ls: float
+    #: where a swept row's batches come from (the table's "batches from" column)
+    label: str = "sweep"
+
+
+def _swept_row(sw: dict, label: str = "sweep") -> _Swept:
+    """A page row of one exact-Q entry (a swept std, or the trained policy): eq. (4) with
+    the exact Q, with the GP and eq. (3) with the per-step baseline, against eq. (3)."""
+    G3, G4, nz = (np.asarray(sw[k], float) for k in ("mc", "oracle", "noise"))
+    v3 = G3.var(0, ddof=1).sum()
+    Ggp = np.asarray(sw["estimators"]["gp"], float)
+    return _Swept(
+        sw["std"],
+        sw["mean_return"],
+        _oracle_limit(G4, G3, nz, sw["k"]),
+        *_ratio_interval(G4, G3, less=nz / sw["k"]),
+        np.asarray(sw["step"]).var(0, ddof=1).sum() / v3,
+        0,
+        Ggp.var(0, ddof=1).sum() / v3,
+        *_ratio_interval(Ggp, G3),
+        sw["action_length_scale"],
+        label,
+    )
+
+
+def _trained_comparison(task: str, r: _Swept) -> Comparison:
+    """Eq. (4) with the exact Q (and the GP) at a policy the learner trained, not one shaped
+    by hand: can the task show the variance reduction there?"""
+    return Comparison.judged(
+        f"at a policy the Monte-Carlo learner trained on {task}, the exact Q (nearly) halves "
+        "eq. (3)'s variance",
+        "§2.2.2: 'the variance of the estimation can be significantly reduced' (eq. 4 "
+        "against eq. 3), at a policy not shaped by hand",
+        f"{r.label}, std {r.std:g}: exact Q ×{r.exact:.2f} ({r.exact_lo:.2f}-"
+        f"{r.exact_hi:.2f}), eq. (4) with the GP ×{r.gp:.2f} ({r.gp_lo:.2f}-{r.gp_hi:.2f}; "
+        f"action length scale {r.action_ls:.2f} policy std), per-step baseline ×{r.step:.2g}, "
+        "same batches (90% intervals)",
+        r.exact <= 0.6,
+        if_agrees="At the trained policy the task can show the effect; the GP's ratio beside "
+        "it says how much of it eq. (4) as fitted keeps.",
+        if_differs="At the trained policy too the exact Q does not halve eq. (3)'s variance: "
+        "the dynamics are deterministic, so the return after (s_t, a_t) varies only through "
+        "the later exploration noise, which a trained policy's mean does not change.",
+    )
 
 
 def _ratio_interval(
@@ -756,7 +810,9 @@ def _ratio_interval(
     if less is not None:
         va = va - np.asarray(less)[idx].mean(1)
     vb = B[idx].var(1, ddof=1).sum(-1)
-    ok = vb > 0  # a resample of one repetition over and over has no spread (few reps)
+    # a resample of one repetition over and over has no spread (few reps), though rounding
+    # may leave it a variance of 1e-30: relative to the typical resample's
+    ok = vb > 1e-9 * np.median(vb)
     q = np.quantile(va[ok] / vb[ok], [0.05, 0.95])
     return float(q[0]), float(q[1])
 
@@ -956,24 +1012,21 @@ def _(m: dict, ctx: Context) -> Result:
                 t["std"], t["ref_return"], rinf, lo_inf, hi_inf, step_o, nO, gp_o, *gp_oi, ls[-1]
             )
         ]
-        for sw in t.get("std_sweep", []):
-            G3, G4, nz = (np.asarray(sw[k], float) for k in ("mc", "oracle", "noise"))
-            r_s = _oracle_limit(G4, G3, nz, sw["k"])
-            lo_s, hi_s = _ratio_interval(G4, G3, less=nz / sw["k"])
-            step_s = np.asarray(sw["step"]).var(0, ddof=1).sum() / G3.var(0, ddof=1).sum()
-            Ggp = np.asarray(sw["estimators"]["gp"], float)
-            gp_s = Ggp.var(0, ddof=1).sum() / G3.var(0, ddof=1).sum()
-            gp_i = _ratio_interval(Ggp, G3)
-            a_ls = sw["action_length_scale"]
-            swept.append(
-                _Swept(sw["std"], sw["mean_return"], r_s, lo_s, hi_s, step_s, 0, gp_s, *gp_i, a_ls)
-            )
+        swept += [_swept_row(sw) for sw in t.get("std_sweep", [])]
         swept.sort(key=lambda r: r.std)
+        trained = None
+        if "trained" in t:
+            tr = t["trained"]
+            trained = _swept_row(
+                tr,
+                f"MC-trained policy ({tr['training_steps']:,} steps; its last training "
+                f"return {tr['training_return']:.0f})",
+            )
         sweep_rows += [
             [
                 task,
                 r.std,
-                "the learning curves' (main table)" if r.n_main else "sweep",
+                "the learning curves' (main table)" if r.n_main else r.label,
                 r.n_main or m["sweep_episodes"],
                 r.ret,
                 r.exact,
@@ -983,7 +1036,7 @@ def _(m: dict, ctx: Context) -> Result:
                 r.action_ls,
                 r.step,
             ]
-            for r in swept
+            for r in swept + ([trained] if trained else [])
         ]
         if len(swept) > 1:
             best = min(swept, key=lambda r: r.exact)
@@ -1039,6 +1092,8 @@ def _(m: dict, ctx: Context) -> Result:
                         "GP's Q is the limit.",
                     )
                 )
+        if trained is not None:
+            comps.append(_trained_comparison(task, trained))
         q4 = f"GP action values reduce the gradient's variance on {task}"
         r4 = (
             "§2.2.2: 'the variance of the estimation can be significantly reduced' "

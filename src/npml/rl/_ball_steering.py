@@ -29,7 +29,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..utils import check_array_arg, check_scalar_arg
+from ..utils import check_array_arg, check_option, check_scalar_arg
 from ._policies import _GaussianPolicy
 from ._wam_policies import _wam_kinematics
 
@@ -90,12 +90,15 @@ def _pivot(x, v, a, L, beta, g):
     is zero where no pull is wanted (``n = 0``: free fall keeps the string vertical)."""
     n = a + beta * v
     n[:, 2] += g
+    # scaled before the norm (as npml.sim.string_pivot): huge gains still give a direction
+    big = np.max(np.abs(n), axis=1)
+    ok = big > 1e-9
+    n = n / np.where(ok, big, 1.0)[:, None]
     norm = np.linalg.norm(n, axis=1)
-    ok = norm > 1e-9
     u = np.where(ok[:, None], n / np.where(ok, norm, 1.0)[:, None], [0.0, 0.0, 1.0])
     P = np.eye(3) - u[:, :, None] * u[:, None, :]
-    D = np.where(ok[:, None, None], L * P / np.where(ok, norm, 1.0)[:, None, None], 0.0)
-    return x + L * u, D
+    inv = np.where(ok, 1.0 / np.where(ok, big * norm, 1.0), 0.0)
+    return x + L * u, L * P * inv[:, None, None]
 
 
 class BallSteeringPolicy(_GaussianPolicy):
@@ -103,7 +106,8 @@ class BallSteeringPolicy(_GaussianPolicy):
 
     The law of :func:`~npml.rl.tasks.wam_ball_tracking_reference` on the observations of
     :func:`ball_history_observation` (53 entries), with three learned gains
-    ``theta = [ball_kp, ball_kd, mass]``.  Per state:
+    ``[ball_kp, ball_kd, mass]`` (``theta``; with ``gains="log"`` their logarithms).  Per
+    state:
 
     * the target's offset ``r`` from the circle's centre and its velocity ``v_t``, turned one
       step ahead at the circle's angular rate ``omega = (r x v_t)_z / |r|^2`` (the action is
@@ -125,9 +129,24 @@ class BallSteeringPolicy(_GaussianPolicy):
 
     Parameters
     ----------
-    gains : array-like of shape (3,) or None, default=None
-        ``[ball_kp (1/s^2), ball_kd (1/s), mass (kg)]``; zeros if None (no ball feedback and
-        no inertia feed-forward: -158 and -292 on seeds 0 and 1 of the fast circle).
+    ball_kp : float or None, default=None
+        Ball-error stiffness of the wanted acceleration (1/s^2; the oracle's is 0: stiffer
+        than the string's own pull, the loop through the arm pumps the swing); 0 if None
+        (1 with ``gains="log"``).
+    ball_kd : float or None, default=None
+        Ball-error damping (1/s; the oracle's 2); 0 if None (1 with ``gains="log"``).
+    mass : float or None, default=None
+        Effective mass (kg) of the steady flange circle's acceleration feed-forward; 0 if
+        None (1 with ``gains="log"``).
+    gains : {"linear", "log"}, default="linear"
+        How ``theta`` holds the gains.  ``"linear"``: ``theta = [ball_kp, ball_kd,
+        mass]``.  ``"log"``: ``theta = [log ball_kp, log ball_kd, log mass]``, so that
+        every step of the learner keeps the three gains positive, the ball pulled towards
+        and damped along its reference (measured with linear gains from zero: a run whose
+        first noisy steps made the ball damping negative ended at -748, the swing pumped,
+        its gradient not leading back); the score carries the chain rule's factors.  The
+        logarithms are clipped to ``[-700, 700]`` before the exponential (the gradient is
+        zero beyond the clip).
     std : float or array-like of shape (7,), default=0.02
         Exploration std in normalised torque units.
     kp, kv, kd : float, default=2000.0, 40.0, 2.0
@@ -143,11 +162,17 @@ class BallSteeringPolicy(_GaussianPolicy):
     n_states = 2 * _BALL_OBS + 1
     #: the step ahead the law aims at, in units of ``dt``
     _LEAD = 1.0
+    _GAINS = ("linear", "log")
+    #: bound of the log entries with ``gains="log"``: exp stays positive and finite
+    _LOG_CLIP = 700.0
 
     def __init__(
         self,
-        gains=None,
+        ball_kp: float | None = None,
+        ball_kd: float | None = None,
+        mass: float | None = None,
         *,
+        gains: str = "linear",
         std=0.02,
         kp: float = 2000.0,
         kv: float = 40.0,
@@ -155,8 +180,16 @@ class BallSteeringPolicy(_GaussianPolicy):
         ramp: float = 1.0,
         dt: float = 0.01,
     ):
-        self.gains = np.zeros(3) if gains is None else check_array_arg(gains, "gains", shape=(3,))
-        self.gains = self.gains.copy()
+        self.gains = check_option(gains, "gains", self._GAINS)
+        log = self.gains == "log"
+        default = 1.0 if log else 0.0
+        values = []
+        for name, v in (("ball_kp", ball_kp), ("ball_kd", ball_kd), ("mass", mass)):
+            v = default if v is None else check_scalar_arg(v, name)
+            if log and v <= 0:
+                raise ValueError(f"{name} must be > 0 with gains='log'; got {v!r}.")
+            values.append(v)
+        self._theta = np.log(values) if log else np.array(values)
         self.kp = check_scalar_arg(kp, "kp", low=0.0)
         self.kv = check_scalar_arg(kv, "kv", low=0.0)
         self.kd = check_scalar_arg(kd, "kd", low=0.0)
@@ -166,18 +199,37 @@ class BallSteeringPolicy(_GaussianPolicy):
 
     def __repr__(self) -> str:
         return (
-            f"BallSteeringPolicy(gains={np.round(self.gains, 4).tolist()}, "
-            f"std={np.round(self._std, 4).tolist()}, kp={self.kp:g}, kv={self.kv:g}, "
-            f"kd={self.kd:g}, ramp={self.ramp:g}, dt={self.dt:g})"
+            f"BallSteeringPolicy(ball_kp={self.ball_kp:.4g}, ball_kd={self.ball_kd:.4g}, "
+            f"mass={self.mass:.4g}, std={np.round(self._std, 4).tolist()}, kp={self.kp:g}, "
+            f"kv={self.kv:g}, kd={self.kd:g}, ramp={self.ramp:g}, dt={self.dt:g}"
+            + (f", gains={self.gains!r})" if self.gains != "linear" else ")")
         )
+
+    def _values(self) -> np.ndarray:
+        """``[ball_kp, ball_kd, mass]`` from ``theta``."""
+        if self.gains == "log":
+            return np.exp(np.clip(self._theta, -self._LOG_CLIP, self._LOG_CLIP))
+        return self._theta
+
+    @property
+    def ball_kp(self) -> float:
+        return float(self._values()[0])
+
+    @property
+    def ball_kd(self) -> float:
+        return float(self._values()[1])
+
+    @property
+    def mass(self) -> float:
+        return float(self._values()[2])
 
     @property
     def theta(self) -> np.ndarray:
-        return self.gains.copy()
+        return self._theta.copy()
 
     @theta.setter
     def theta(self, value) -> None:
-        self.gains = check_array_arg(value, "theta", shape=(3,)).copy()
+        self._theta = check_array_arg(value, "theta", shape=(3,)).copy()
 
     def _check_S(self, S) -> np.ndarray:
         S = np.atleast_2d(check_array_arg(S, "S", ndim=(1, 2)))
@@ -228,7 +280,8 @@ class BallSteeringPolicy(_GaussianPolicy):
         a_ref = (ddw - w * omega**2)[:, None] * r + 2 * dw[:, None] * dr
         v_ball = (ball - prev[:, 17:20]) / self.dt
         e, de = x_ref - ball, v_ref - v_ball
-        a = a_ref + self.gains[0] * e + self.gains[1] * de
+        g0 = self._values()
+        a = a_ref + g0[0] * e + g0[1] * de
         p, D = _pivot(x_ref, v_ball, a, L, beta, g)
         p0 = _pivot(x_ref, v_ref, a_ref, L, beta, g)[0] - centre
         v_p = np.stack([-omega * p0[:, 1], omega * p0[:, 0], np.zeros_like(omega)], 1)
@@ -247,10 +300,14 @@ class BallSteeringPolicy(_GaussianPolicy):
     def mean(self, S) -> np.ndarray:
         """Mean action of each state, shape (n, 7)."""
         JT, F, _, _, _, a_p, damp = self._terms(self._check_S(S))
-        return np.einsum("njm,nm->nj", JT, F + self.gains[2] * a_p) - damp
+        return np.einsum("njm,nm->nj", JT, F + self.mass * a_p) - damp
 
     def mean_jacobian(self, S) -> np.ndarray:
         """``d mu(s) / d theta``, shape (n, 7, 3)."""
         JT, _, D, e, de, a_p, _ = self._terms(self._check_S(S))
         dp = self.kp * np.stack([np.einsum("nij,nj->ni", D, e), np.einsum("nij,nj->ni", D, de)], 2)
-        return np.concatenate([np.einsum("njm,nmk->njk", JT, dp), JT @ a_p[:, :, None]], axis=2)
+        out = np.concatenate([np.einsum("njm,nmk->njk", JT, dp), JT @ a_p[:, :, None]], axis=2)
+        if self.gains == "log":
+            # chain rule: d g / d log g = g inside the clip, 0 beyond it
+            out *= np.where(np.abs(self._theta) < self._LOG_CLIP, self._values(), 0.0)
+        return out

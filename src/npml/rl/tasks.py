@@ -487,21 +487,27 @@ def wam_ball_tracking_reference(
 
 
 def wam_ball_steering_reference(
-    n_episodes: int = 10, *, gains=(0.0, 2.0, 2.0), period: float = 0.62
+    n_episodes: int = 10,
+    *,
+    ball_kp: float = 0.0,
+    ball_kd: float = 2.0,
+    mass: float = 2.0,
+    period: float = 0.62,
 ) -> dict:
     """Returns on ``npml/WAMBallCircle-v0`` of a fixed :class:`BallSteeringPolicy`: the
     in-class policy of task ``"wam-ball-fast-steer"``.
 
-    The policy's mean action (no exploration) with ``gains = [ball_kp, ball_kd, mass]``, on
+    The policy's mean action (no exploration) with gains ``ball_kp``, ``ball_kd``, ``mass``, on
     the environment wrapped by :func:`ball_history_observation`, episodes seeded ``0 ..
     n_episodes - 1``.  The default gains are the best found by hand on seeds 0 and 1 of the
     fast circle (the oracle's ball gains and a 2 kg feed-forward mass: -23 and -22; 0 and
-    5 kg: -39 and -43, -47 and -45); ``gains=(0, 0, 0)`` is the learner's start.
+    5 kg: -39 and -43, -47 and -45).
 
     Parameters
     ----------
     n_episodes : int, default=10
-    gains : array-like of shape (3,), default=(0, 2, 2)
+    ball_kp, ball_kd, mass : float, default=0.0, 2.0, 2.0
+        The policy's gains (:class:`BallSteeringPolicy`, linear).
     period : float, default=0.62
         Seconds per revolution of the target.
 
@@ -509,11 +515,11 @@ def wam_ball_steering_reference(
     -------
     dict
         ``{"steering": mean return, "steering_mean_distance": mean ball-to-target distance
-        over the second half of each episode (m), "gains": the gains}``.
+        over the second half of each episode (m), "gains": [ball_kp, ball_kd, mass]}``.
     """
     n_episodes = check_int_arg(n_episodes, "n_episodes", low=1)
     period = check_scalar_arg(period, "period", low=0.0, include_low=False)
-    policy = BallSteeringPolicy(gains)
+    policy = BallSteeringPolicy(ball_kp, ball_kd, mass)
     returns, traces = _controller_episodes(
         "npml/WAMBallCircle-v0",
         {"steering": lambda obs, sim: policy.mean(obs)[0]},
@@ -527,7 +533,7 @@ def wam_ball_steering_reference(
         "steering_mean_distance": float(
             np.mean([t[len(t) // 2 :, 0].mean() for t in traces["steering"]])
         ),
-        "gains": policy.theta.tolist(),
+        "gains": [policy.ball_kp, policy.ball_kd, policy.mass],
     }
 
 
@@ -717,7 +723,13 @@ TASKS: dict[str, TaskSetup] = {
         learning_rate=0.3,
         discount=0.995,
         env_kwargs=(("period", 0.62),),
-        policy_kwargs=(("std", 0.01),),
+        policy_kwargs=(
+            ("gains", "log"),
+            ("ball_kp", 0.3),
+            ("ball_kd", 0.3),
+            ("mass", 0.3),
+            ("std", 0.01),
+        ),
         steering=True,
     ),
     "lq": TaskSetup(
