@@ -65,7 +65,7 @@ def test_expected_return_and_action_values_match_monte_carlo():
     assert abs(q[0] - np.mean(rets)) < 4 * np.std(rets) / np.sqrt(len(rets))
 
 
-@pytest.mark.parametrize("baseline", [None, "mean", "crossfit"])
+@pytest.mark.parametrize("baseline", [None, "mean", "step", "crossfit"])
 def test_monte_carlo_gradient_is_unbiased(baseline):
     task = LinearQuadraticTask()
     exact = task.expected_return_gradient(GAIN, horizon=H, action_std=0.3).ravel()
@@ -75,6 +75,45 @@ def test_monte_carlo_gradient_is_unbiased(baseline):
     G = np.array([est.gradient(policy, _batch(task, 60, b)) for b in range(n_batches)])
     se = G.std(0, ddof=1) / np.sqrt(len(G))
     assert np.all(np.abs(G.mean(0) - exact) < 4 * se + 1e-9)
+
+
+def test_step_baseline_is_the_other_episodes_mean_at_the_same_step(rng):
+    # episodes of different lengths: brute force over the samples against the estimator
+    task = LinearQuadraticTask()
+    policy = LinearGaussianPolicy(GAIN, 0.3)
+    S, A, R, _ = task.rollouts(GAIN, n_episodes=4, horizon=H, action_std=0.3, random_state=3)
+    lengths = [H, 7, H, 12]
+    keep = np.concatenate([np.arange(H) < n for n in lengths])
+    episode = np.repeat(np.arange(4), lengths)
+    data = Transitions.from_arrays(S[keep], A[keep], R[keep], episode=episode)
+    G = data.returns_to_go(task.discount)
+    ep, step = data.episode_index(), data.step
+    base = np.array(
+        [
+            np.mean(G[(step == step[i]) & (ep != ep[i])])
+            if np.any((step == step[i]) & (ep != ep[i]))
+            else 0.0
+            for i in range(len(data))
+        ]
+    )
+    # steps 12-19: only episodes 0 and 2 reach them, each the other's baseline
+    late = step >= 12
+    np.testing.assert_allclose(base[late & (ep == 0)], G[late & (ep == 2)])
+    score = policy.log_prob_gradient(data.states, data.actions)
+    w = data.step_discounts(task.discount)
+    for state_discount in (True, False):
+        est = GPPolicyGradient(
+            "mc", baseline="step", discount=task.discount, state_discount=state_discount
+        )
+        weight = w if state_discount else 1.0
+        np.testing.assert_allclose(
+            est.gradient(policy, data), (weight * (G - base)) @ score / 4, rtol=1e-12
+        )
+    # a step only one episode reached has no other episode: baseline 0 there
+    one = Transitions.from_arrays(S[:H], A[:H], R[:H], episode_length=H)
+    g1 = GPPolicyGradient("mc", baseline="step", discount=task.discount).gradient(policy, one)
+    g0 = GPPolicyGradient("mc", baseline=None, discount=task.discount).gradient(policy, one)
+    np.testing.assert_allclose(g1, g0)
 
 
 def test_oracle_q_gives_the_gradient_and_the_all_action_gradient_has_low_variance():

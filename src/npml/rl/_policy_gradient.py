@@ -32,9 +32,12 @@ npml's extensions, not in the report (stated as such on the page):
   known or estimated from other paths.
 
 Baselines ``b(s)`` (``baseline=``): ``"mean"`` (the batch's mean return: a constant,
-unbiased), ``"gp"`` (``V_GP(s) = E_a Q_GP(s, a)`` from the same GP: biased, it is fitted on
-the same actions) and ``"crossfit"`` (``V_GP`` from GPs fitted on the *other* episodes, in
-``n_folds`` folds: independent of each episode's actions, so unbiased).
+unbiased), ``"step"`` (the mean return-to-go at the same step ``t`` of the *other* episodes,
+leave one episode out: a time-dependent baseline, independent of each episode's actions, so
+unbiased; 0 at a step no other episode reached), ``"gp"`` (``V_GP(s) = E_a Q_GP(s, a)``
+from the same GP: biased, it is fitted on the same actions) and ``"crossfit"`` (``V_GP``
+from GPs fitted on the *other* episodes, in ``n_folds`` folds: independent of each episode's
+actions, so unbiased).
 
 The GP of Q reads ``z = [(s - mean_s) / std_s, (a - mu(s)) / std]`` — the state standardised,
 the action as the exploration noise in units of the policy's std — with an ARD RBF kernel
@@ -114,7 +117,7 @@ class GPPolicyGradient(ParamsMixin):
     state_discount : bool, default=True
         Weight step t by ``gamma^t`` (unbiased for the discounted objective); ``False`` is
         eqs. (3)-(4) as printed.
-    baseline : {None, "mean", "gp", "crossfit"}, default=None
+    baseline : {None, "mean", "step", "gp", "crossfit"}, default=None
     n_folds : int, default=2
         Folds (by episode) of the cross-fitted baseline.
     reuse : bool, default=False
@@ -164,7 +167,7 @@ class GPPolicyGradient(ParamsMixin):
         "regressor": [None, HasMethods(["fit", "predict"])],
         "discount": [Interval(Real, 0, 1, closed="left")],
         "state_discount": ["boolean"],
-        "baseline": [None, StrOptions({"mean", "gp", "crossfit"})],
+        "baseline": [None, StrOptions({"mean", "step", "gp", "crossfit"})],
         "n_folds": [Interval(Integral, 2, None, closed="left")],
         "reuse": ["boolean"],
         "capacity": [Interval(Integral, 1, None, closed="left")],
@@ -390,6 +393,8 @@ class GPPolicyGradient(ParamsMixin):
         base = np.zeros(len(data))
         if self.baseline == "mean":
             base[:] = G.mean()
+        elif self.baseline == "step":
+            base = _step_baseline(data.step, data.episode_index(), G)
         elif self.baseline == "gp":
             Zs = (S - self._s_scale[0]) / self._s_scale[1]
             base = self._integrated(self.q_model_, self._q_scale, Zs, Aa.shape[1], grad=False)
@@ -633,3 +638,15 @@ class GibbsExplorationPolicy:
 def _is_int(A) -> bool:
     # discrete (SoftmaxPolicy) actions stay integer indices
     return np.asarray(A).dtype.kind in "iu"
+
+
+def _step_baseline(step: np.ndarray, episode: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """Leave-one-episode-out mean of the returns-to-go ``G`` at each sample's step, shape
+    (n,): for a sample of episode ``i`` at step ``t``, the mean of ``G`` over the other
+    episodes' samples at step ``t`` (0 where no other episode reached ``t``)."""
+    H = int(step.max()) + 1
+    total = np.bincount(step, G, minlength=H)
+    count = np.bincount(step, minlength=H)
+    # an episode visits each step once, so leaving it out removes one sample and its G
+    others = count[step] - 1
+    return np.where(others > 0, (total[step] - G) / np.maximum(others, 1), 0.0)
