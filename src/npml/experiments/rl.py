@@ -1442,7 +1442,7 @@ _REFERENCE = {
     "log-parameterised); oracle: the wam-ball-fast one",
     "wam-ball-fast-steer": "no published number (the fast circle with a policy class that "
     "steers the ball through the string: the oracle's law read from observations, three "
-    "gains learned from zero); oracle: the wam-ball-fast one",
+    "gains learned from 0.3); oracle: the wam-ball-fast one",
 }
 
 #: WAM tasks -> (metrics key of their oracle, label of its line in the figure)

@@ -29,7 +29,7 @@ that circle; its oracle steers the ball through the string,
 :func:`wam_ball_tracking_reference`), ``"wam-ball-fast-log"`` (the fast circle with
 ``"wam-ball-log"``'s log-parameterised stiffness and start), ``"wam-ball-fast-steer"``
 (the fast circle with a policy class that can follow it, :class:`BallSteeringPolicy`: the
-oracle's string-pivot law on observations alone, three gains learned from zero, on the
+oracle's string-pivot law on observations alone, three gains learned from 0.3, on the
 environment wrapped by :func:`ball_history_observation`; "solved" at -39, twice the
 oracle's return), ``"lq"``
 (``npml/LinearQuadratic-v0``, the oracle).
@@ -706,16 +706,18 @@ TASKS: dict[str, TaskSetup] = {
     "wam-ball-fast-steer": TaskSetup(
         # the fast circle with a policy class that can follow it: BallSteeringPolicy, the
         # oracle's string-pivot law on observations alone (ball velocity from the last two
-        # positions, the clock from the step count), its three gains learned from zero (no
-        # ball feedback, no inertia feed-forward: -158 and -292 on seeds 0 and 1).  "Solved"
-        # at -39, twice the oracle's -19.5 (wam_ball_tracking_reference); the class's own
-        # best found by hand, gains (0, 2, 2), returns -23 and -22 on seeds 0 and 1.  The
-        # exploration std is 0.01 (TrackingPolicy's 0.02 costs more here: mc-all-steps on
-        # seed 0 was at -62 after 60k steps against -39 at 0.01).  Learn it with every step
-        # weighted alike (mc-all-steps): with gamma^t the gradient is that of the return
-        # discounted from the start, which the gains hardly change (the mean policy's, seeds
-        # 0 and 1: -24.2 at ball_kd 0.3, -29.0 at -0.3, while the undiscounted return goes
-        # from -580 to -97), so it is noise against the later steps' variance
+        # positions, the clock from the step count), its three gains log-parameterised (all
+        # positive: with linear gains from zero, a run whose first noisy steps made the
+        # ball damping negative ended at -748).  "Solved" at -39, twice the oracle's -19.5
+        # (wam_ball_tracking_reference); the class at hand-found gains (0, 2, 2) returns
+        # -23 and -22 on seeds 0 and 1; the start, gains 0.3, -97 over seeds 0-4.
+        # Exploration std 0.01 (the return's spread comes from the start states, not from
+        # it: at (0, 2, 2) std 0.005 and 0.01 return -24.4 and -24.8).  With gamma^t the
+        # gradient is that of the return discounted from the start, which the gains hardly
+        # move (finite differences at the start, seeds 0-4: +0.9 for ball_kd x1.5 against
+        # +21.5 undiscounted): the all-steps methods are the ones to try here, and even
+        # they rarely tune the gains (the likelihood-ratio estimate's spread is 15-100
+        # times the gradient at the start; README)
         "npml/WAMBallCircle-v0",
         200_000,
         -39.0,
