@@ -475,7 +475,7 @@ def test_pg_gym_shows_the_steering_task_beside_the_pd_class(tmp_path, monkeypatc
     assert "the class at hand-found gains (0, 2, 2)" in steer.report
     assert "at the learner's start (0.3, 0.3, 0.3)" in steer.report
     assert "mc-all-steps: final -81 [-90, -72], 2/2 reach -39, median step 48,000" in steer.ours
-    assert "the PD-on-the-ball class (wam-ball-fast) at best -690" in steer.ours
+    assert "the PD-on-the-ball class at best -690.0 (wam-ball-fast)" in steer.ours
     # not judged as a TrackingPolicy task; its all-steps run set beside its gamma^t one
     assert not any(c.quantity.startswith("wam-ball-fast-steer: npml's") for c in result.comparisons)
     assert any(

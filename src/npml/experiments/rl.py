@@ -1649,7 +1649,9 @@ def _steering_comparison(m: dict, rows: list, task: str) -> Comparison:
         if t == task
     ]
     best = _best_npml_final(rows, task)
-    pd_best = _best_npml_final(rows, "wam-ball-fast")
+    # the PD-on-the-ball class on the same circle, linear or log gains: its best task
+    pd = [(_best_npml_final(rows, t), t) for t in ("wam-ball-fast", "wam-ball-fast-log")]
+    pd_best, pd_task = max(((v, t) for v, t in pd if np.isfinite(v)), default=(np.nan, ""))
     ref = m.get(_WAM_ORACLES[task][0], {})
     cls = m.get("wam_ball_steering_reference", {})
     claim = "§3, Fig. 3c: on the fast circle 'the ball on the tracked trajectory' (FWGP)"
@@ -1672,7 +1674,7 @@ def _steering_comparison(m: dict, rows: list, task: str) -> Comparison:
         f"npml {best:.1f} (best median final) | "
         + " | ".join(parts)
         + (
-            f" | the PD-on-the-ball class (wam-ball-fast) at best {pd_best:.1f}"
+            f" | the PD-on-the-ball class at best {pd_best:.1f} ({pd_task})"
             if np.isfinite(pd_best)
             else ""
         ),
