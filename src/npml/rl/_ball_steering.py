@@ -101,6 +101,43 @@ def _pivot(x, v, a, L, beta, g):
     return x + L * u, L * P * inv[:, None, None]
 
 
+def _ramped_reference(r, dr, omega, t, ramp: float):
+    """The circle's target grown from its centre over the first ``ramp`` seconds.
+
+    ``r``, ``dr``: the target's offset from the centre and its velocity, shape (n, 3);
+    ``omega``: the circle's angular rate and ``t``: the time, shape (n,).  The reference
+    offset is ``w(t) r`` with the cosine blend ``w = (1 - cos(pi t / ramp)) / 2`` before
+    ``ramp`` (1 after it, and always with ``ramp = 0``), so that a ball hanging at rest is
+    not asked to jump onto the circle at once.  Returns the offset, its velocity and its
+    acceleration (the circle's own acceleration is ``-omega^2 r``), each (n, 3): the
+    reference of :func:`~npml.rl.tasks.wam_ball_tracking_reference` and of
+    :class:`BallSteeringPolicy`."""
+    w, dw, ddw = np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
+    if ramp > 0:
+        on = t < ramp
+        c, s = np.cos(np.pi * t[on] / ramp), np.sin(np.pi * t[on] / ramp)
+        w[on], dw[on], ddw[on] = (
+            0.5 - 0.5 * c,
+            0.5 * np.pi / ramp * s,
+            0.5 * (np.pi / ramp) ** 2 * c,
+        )
+    off = w[:, None] * r
+    return (
+        off,
+        dw[:, None] * r + w[:, None] * dr,
+        (ddw - w * omega**2)[:, None] * r + 2 * dw[:, None] * dr,
+    )
+
+
+def _steady_flange(q, omega):
+    """Velocity and acceleration of the steady flange circle's point ``q`` (offset from the
+    circle's axis, (n, 3)) turning about the vertical at ``omega`` ((n,)): each (n, 3)."""
+    zero = np.zeros_like(omega)
+    v = np.stack([-omega * q[:, 1], omega * q[:, 0], zero], 1)
+    a = np.stack([-(omega**2) * q[:, 0], -(omega**2) * q[:, 1], zero], 1)
+    return v, a
+
+
 class BallSteeringPolicy(_GaussianPolicy):
     """Gaussian policy of ``npml/WAMBallCircle-v0`` that steers the ball through the string.
 
@@ -243,10 +280,10 @@ class BallSteeringPolicy(_GaussianPolicy):
         return S
 
     def _terms(self, S):
-        """Per (checked) state: ``diag(1/tau_max) J^T`` (n, 7, 3), the fixed part of the
-        task-space force (n, 3), ``d p / d a`` (n, 3, 3), the ball-error terms ``x_ref - x_b``
-        and ``v_ref - v_b`` (n, 3) each, ``a_p`` (n, 3), the wanted acceleration's fixed part
-        ``a_ref`` (n, 3) and the damping torque in torque units (n, 7)."""
+        """Per (checked) state: ``diag(1/tau_max) J^T`` (n, 7, 3), the task-space force
+        without the mass term (n, 3), ``d p / d a`` (n, 3, 3), the ball-error terms ``x_ref -
+        x_b`` and ``v_ref - v_b`` (n, 3) each, ``a_p`` (n, 3) and the damping torque in torque
+        units (n, 7)."""
         L, beta, g, centre, armature = _ball_constants()
         km = _wam_kinematics()
         inv = 1.0 / km.model.actuator_ctrlrange[:, 1]
@@ -263,29 +300,16 @@ class BallSteeringPolicy(_GaussianPolicy):
         def turn(x):
             return np.stack([c * x[:, 0] - s * x[:, 1], s * x[:, 0] + c * x[:, 1], x[:, 2]], 1)
 
-        r, dr = turn(r0), turn(v0)
-        t = S[:, -1] * self.dt + lead
-        w, dw, ddw = np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
-        if self.ramp > 0:
-            on = t < self.ramp
-            x = np.pi * t[on] / self.ramp
-            k = np.pi / self.ramp
-            w[on], dw[on], ddw[on] = (
-                0.5 - 0.5 * np.cos(x),
-                0.5 * k * np.sin(x),
-                0.5 * k**2 * np.cos(x),
-            )
-        x_ref = centre + w[:, None] * r
-        v_ref = dw[:, None] * r + w[:, None] * dr
-        a_ref = (ddw - w * omega**2)[:, None] * r + 2 * dw[:, None] * dr
+        off, v_ref, a_ref = _ramped_reference(
+            turn(r0), turn(v0), omega, S[:, -1] * self.dt + lead, self.ramp
+        )
+        x_ref = centre + off
         v_ball = (ball - prev[:, 17:20]) / self.dt
         e, de = x_ref - ball, v_ref - v_ball
         g0 = self._values()
         a = a_ref + g0[0] * e + g0[1] * de
         p, D = _pivot(x_ref, v_ball, a, L, beta, g)
-        p0 = _pivot(x_ref, v_ref, a_ref, L, beta, g)[0] - centre
-        v_p = np.stack([-omega * p0[:, 1], omega * p0[:, 0], np.zeros_like(omega)], 1)
-        a_p = np.stack([-(omega**2) * p0[:, 0], -(omega**2) * p0[:, 1], np.zeros_like(omega)], 1)
+        v_p, a_p = _steady_flange(_pivot(x_ref, v_ref, a_ref, L, beta, g)[0] - centre, omega)
         JT = np.empty((S.shape[0], 7, 3))
         Jqd = np.empty((S.shape[0], 3))
         for i in range(S.shape[0]):

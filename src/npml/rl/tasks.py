@@ -43,7 +43,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..utils import check_array_arg, check_int_arg, check_scalar_arg
-from ._ball_steering import BallSteeringPolicy, ball_history_observation
+from ._ball_steering import (
+    BallSteeringPolicy,
+    _ramped_reference,
+    _steady_flange,
+    ball_history_observation,
+)
 from ._learner import PolicyGradientLearner
 from ._policies import LinearGaussianPolicy, RBFFeatures, SoftmaxPolicy
 from ._policy_gradient import GPPolicyGradient
@@ -563,29 +568,23 @@ def _ball_tracking(
     # inertia (about its rotors', 3e-4 to 4e-3 kg m^2) caps it there, or the wrist chatters
     # at its torque limits, its velocities flipping sign every step
     kd = np.minimum(kd, WAM_ARMATURE / lead)
+    om = np.array([omega])
 
     def rule(obs, sim):
         J = sim.ee_jacobian()
         qd, flange, ball = obs[7:14], obs[14:17], obs[17:20]
         # the target about the centre and its velocity, one step ahead
         r, dr = ahead @ (obs[20:23] - centre), ahead @ obs[23:26]
-        t = sim.time + lead
-        if t < ramp:
-            c, s = np.cos(np.pi * t / ramp), np.sin(np.pi * t / ramp)
-            w, dw, ddw = 0.5 - 0.5 * c, 0.5 * np.pi / ramp * s, 0.5 * (np.pi / ramp) ** 2 * c
-        else:
-            w, dw, ddw = 1.0, 0.0, 0.0
-        x_ref = centre + w * r
-        v_ref = dw * r + w * dr
-        a_ref = (ddw - w * omega**2) * r + 2 * dw * dr
+        t = np.array([sim.time + lead])
+        off, v_ref, a_ref = (x[0] for x in _ramped_reference(r[None], dr[None], om, t, ramp))
+        x_ref = centre + off
         v_ball = sim.ball_velocity()
         a = a_ref + ball_kp * (x_ref - ball) + ball_kd * (v_ref - v_ball)
         p = _string_pivot(x_ref, v_ball, a, L, beta, GRAVITY)
         # feed-forward: the steady flange circle's velocity and acceleration (it turns about
         # the centre), the latter through the flange's task-space inertia (J M^-1 J^T)^-1
         q = _string_pivot(x_ref, v_ref, a_ref, L, beta, GRAVITY) - centre
-        v_p = np.array([-omega * q[1], omega * q[0], 0.0])
-        a_p = np.array([-(omega**2) * q[0], -(omega**2) * q[1], 0.0])
+        v_p, a_p = (x[0] for x in _steady_flange(q[None], om))
         Jf = np.zeros((3, sim.model.nv))  # the ball's free joint: no part of the arm's
         Jf[:, :7] = J
         MJ = np.zeros_like(Jf)
