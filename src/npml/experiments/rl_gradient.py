@@ -608,7 +608,7 @@ def pg_variance_gym(ctx: Context) -> dict:
     n_batches = reps if ctx.quick else _SWEEP_REPS
     out = {
         "sweep_episodes": sweep_n,
-        "sweep_reps": reps if ctx.quick else _SWEEP_REPS,
+        "sweep_reps": n_batches,
         "episodes": episodes,
         "reps": reps,
         "oracle_episodes": oracle_episodes,
@@ -1019,8 +1019,8 @@ def _(m: dict, ctx: Context) -> Result:
             tr = t["trained"]
             trained = _swept_row(
                 tr,
-                f"MC-trained policy ({tr['training_steps']:,} steps; its last training "
-                f"return {tr['training_return']:.0f})",
+                f"MC-trained policy ({tr['training_steps']:,} steps; training return "
+                f"{tr['training_return']:.0f} over its last 3 iterations)",
             )
         sweep_rows += [
             [
